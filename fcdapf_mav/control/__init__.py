@@ -1,0 +1,1 @@
+"""The emulated autopilot's inner loops: cascaded position/velocity/attitude/rate control and mixing."""
