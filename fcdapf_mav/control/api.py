@@ -4,8 +4,8 @@ A setpoint is exactly what MAVLink's SET_POSITION_TARGET_LOCAL_NED can carry, so
 translates messages: it maps the type_mask to ``SP_*`` flags and the frame to local NED.
 
 Per-vehicle *behaviours* are the controller-level building blocks of the autopilot's modes:
-PX4 OFFBOARD and ArduPilot GUIDED run ``SETPOINT``; AUTO.TAKEOFF runs ``TAKEOFF``; AUTO.LOITER (Hold)
-and a lost offboard stream run ``HOLD``; AUTO.LAND runs ``LAND``; AUTO.RTL runs ``RTL``.
+PX4 OFFBOARD and ArduPilot GUIDED run ``SETPOINT``; AUTO.TAKEOFF runs ``TAKEOFF``; AUTO.LOITER
+(Hold) and a lost offboard stream run ``HOLD``; AUTO.LAND runs ``LAND``; AUTO.RTL runs ``RTL``.
 """
 
 from __future__ import annotations
@@ -26,6 +26,14 @@ SP_YAW = 8
 """Track ``yaw_rad``."""
 SP_YAW_RATE = 16
 """Track ``yaw_rate_rad_s``."""
+
+SP_CONTENT = SP_POS | SP_VEL | SP_ACC
+"""The translational part of the flags."""
+SETPOINT_CONTENT_COMBOS = frozenset(
+    {SP_POS, SP_VEL, SP_ACC, SP_POS | SP_VEL, SP_POS | SP_VEL | SP_ACC}
+)
+"""Values of ``flags & SP_CONTENT`` that PX4 accepts from SET_POSITION_TARGET_LOCAL_NED (each may
+add SP_YAW and/or SP_YAW_RATE; with both, yaw is tracked and the rate is a feed-forward)."""
 
 
 class Behaviour(IntEnum):
@@ -74,7 +82,8 @@ class FleetLike(Protocol):
 
     @property
     def energy_j(self) -> np.ndarray:
-        """(N,) electrical-equivalent energy used so far (J)."""
+        """(N,) rotor energy used so far (J): the integral of ``power_w`` (mechanical shaft
+        energy, ``dynamics.rotor_power_w``; divide by a drive efficiency for electrical)."""
 
     @property
     def power_w(self) -> np.ndarray:

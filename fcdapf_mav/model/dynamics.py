@@ -94,7 +94,7 @@ def rk4_step(x: np.ndarray, omega: np.ndarray, params: np.ndarray, dt_s: float) 
     return x + (dt_s / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def deriv_into(x: np.ndarray, s: np.ndarray, params: np.ndarray, out: np.ndarray) -> None:
     """dx/dt of one vehicle into ``out`` (12,); ``s`` (4,) holds the squared rotor speeds."""
     b = params[PK_B]
@@ -128,7 +128,7 @@ def deriv_into(x: np.ndarray, s: np.ndarray, params: np.ndarray, out: np.ndarray
     out[11] = k * (s[1] + s[3] - s[0] - s[2]) / jz - (jy - jx) / jz * p * q
 
 
-@njit(cache=True)
+@njit
 def rk4_into(
     x: np.ndarray, s: np.ndarray, params: np.ndarray, dt_s: float, work: np.ndarray
 ) -> None:
@@ -153,7 +153,7 @@ def rk4_into(
         x[j] += h6 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
 
 
-@njit(cache=True)
+@njit
 def rk4_fleet(
     x: np.ndarray, omega: np.ndarray, params: np.ndarray, dt_s: float, n_steps: int
 ) -> None:
