@@ -1,3 +1,6 @@
-"""fcdapf-mav: quadrotor V formations over MAVLink (FCD / FCDAPF planner, ground station, emulator)."""
+"""fcdapf-mav: quadrotor V formations over MAVLink.
+
+The FCD / FCDAPF planner, a ground station and a built-in MAVLink vehicle emulator.
+"""
 
 __version__ = "0.1.0"

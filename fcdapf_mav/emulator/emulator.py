@@ -1,0 +1,460 @@
+"""The emulator: N vehicles, their links, and the one scheduler that owns time.
+
+``Emulator(config)`` opens nothing; ``start()`` binds the sockets, builds the vehicles and starts
+one scheduler thread; ``stop()`` (or leaving the ``with`` block) joins it and closes every socket.
+
+The scheduler pass, repeated until stopped:
+
+1. wait for input or for the next tick (``select`` with a timeout, never longer than a tick);
+2. read the links that are readable (bounded per socket) and hand frames to their vehicle, which
+   answers at once (acks never wait for a tick);
+3. run the ticks that are due: at most ``MAX_TICKS_PER_PASS`` before going back to step 2, so a
+   catch-up or a flood can starve neither the physics nor the I/O;
+4. flush every link's queued frames (packed into few datagrams).
+
+Vehicle time advances only in ticks of ``tick_s`` (``steps_per_tick`` physics steps of ``dt_s``).
+With the wall clock the target vehicle time is ``speedup`` x elapsed wall time; if the emulator
+falls more than ``max_lag_s`` behind it stops trying to catch up (``lag_resets``) instead of
+bursting. With the manual clock time moves only inside ``advance(seconds)`` (lockstep tests).
+
+All state is touched under ``self.lock`` (held by the scheduler for each pass, released while it
+waits), so other threads may read vehicles through ``vehicle_status`` or ``with emu.lock``.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import select
+import socket
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from typing import Any, TypeVar
+
+from fcdapf_mav.control.fleet import Fleet
+from fcdapf_mav.emulator.ardupilot import ArduPilotFlavour
+from fcdapf_mav.emulator.config import EmulatorConfig
+from fcdapf_mav.emulator.errors import EmulatorError, EmulatorStateError
+from fcdapf_mav.emulator.flavour import Flavour
+from fcdapf_mav.emulator.link import Link, TcpServerLink, UdpLink, make_link
+from fcdapf_mav.emulator.px4 import Px4Flavour
+from fcdapf_mav.emulator.vehicle import EmulatedVehicle
+
+log = logging.getLogger(__name__)
+
+MAX_TICKS_PER_PASS = 8
+"""Ticks run back to back before the scheduler polls the sockets again."""
+MAX_WAIT_S = 0.05
+"""Longest select() wait (wall s), so stop() and advance() are noticed promptly."""
+
+FLAVOURS: dict[str, type[Flavour]] = {"px4": Px4Flavour, "ardupilot": ArduPilotFlavour}
+
+T = TypeVar("T")
+
+
+@dataclass(frozen=True)
+class VehicleStatus:
+    """A consistent copy of one vehicle's state (read under the scheduler lock)."""
+
+    sysid: int
+    t_s: float
+    mode: str
+    custom_mode: int
+    armed: bool
+    landed: bool
+    failsafe: bool
+    behaviour: str
+    pos_ned_m: tuple[float, float, float]
+    vel_ned_m_s: tuple[float, float, float]
+    yaw_rad: float
+    battery_pct: int
+    last_setpoint_t_s: float
+    """Vehicle time of the last accepted setpoint (-inf: none yet)."""
+    counters: dict[str, int]
+
+
+@dataclass
+class EmulatorStats:
+    """Scheduler, link and vehicle counters (cumulative since ``start``)."""
+
+    vehicle_time_s: float
+    wall_time_s: float
+    ticks: int
+    passes: int
+    lag_resets: int
+    links: list[dict[str, Any]] = field(default_factory=list)
+    vehicles: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def speed_ratio(self) -> float:
+        """Vehicle time over wall time since start."""
+        return self.vehicle_time_s / self.wall_time_s if self.wall_time_s > 0 else 0.0
+
+    def dropped(self) -> int:
+        """Everything dropped on input: bad frames, unknown/unhandled, signing rejects."""
+        total = 0
+        for link in self.links:
+            p = link["parse"]
+            total += p["bad_crc"] + p["bad_header"] + p["unknown_msgid"] + p["truncated"]
+        for v in self.vehicles:
+            c = v["counters"]
+            total += c["rx_malformed"] + c["rx_signing_rejected"] + c["rx_unhandled"]
+        return total
+
+
+class Emulator:
+    """N emulated MAVLink vehicles behind PX4- or ArduPilot-like links. See the module doc."""
+
+    def __init__(self, config: EmulatorConfig | None = None, **overrides: Any) -> None:
+        cfg = config if config is not None else EmulatorConfig()
+        self.config = cfg.with_changes(**overrides) if overrides else cfg
+        self.lock = threading.RLock()
+        self.vehicles: list[EmulatedVehicle] = []
+        self._links: list[tuple[Link, EmulatedVehicle]] = []
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._time_cv = threading.Condition(self.lock)
+        self._ticks = 0
+        self._manual_target_ticks = 0
+        self._passes = 0
+        self._lag_resets = 0
+        self._wall_start = 0.0
+        self._error: BaseException | None = None
+        self._started = False
+        self._owners: dict[int, EmulatedVehicle] = {}
+        self._wake_r: socket.socket | None = None
+        self._wake_w: socket.socket | None = None
+
+    # --- lifecycle -------------------------------------------------------------------------------
+    def start(self) -> Emulator:
+        """Open the links, build the vehicles, start the scheduler thread. Returns ``self``."""
+        if self._started:
+            raise EmulatorStateError("Emulator.start(): already started")
+        cfg = self.config
+        flavour = FLAVOURS[cfg.autopilot]()
+        # Compile (or load) the controller kernel now, not on the scheduler's first tick.
+        Fleet(1, airframe=cfg.airframe, params=cfg.control_params, dt_s=cfg.dt_s).step(1)
+        start_unix = time.time()
+        opened: list[Link] = []
+        try:
+            for i in range(cfg.n_vehicles):
+                links = [make_link(spec) for spec in cfg.links(i)]
+                for link in links:
+                    link.open()
+                    opened.append(link)
+                v = EmulatedVehicle(i, cfg, flavour, links, start_unix)
+                self.vehicles.append(v)
+                self._links.extend((link, v) for link in links)
+        except BaseException:
+            for link in opened:
+                link.close()
+            self.vehicles.clear()
+            self._links.clear()
+            raise
+        self._owners = {id(link): v for link, v in self._links}
+        self._wake_r, self._wake_w = socket.socketpair()
+        self._wake_r.setblocking(False)
+        self._wake_w.setblocking(False)
+        self._started = True
+        self._stop.clear()
+        self._wall_start = time.perf_counter()
+        self._thread = threading.Thread(target=self._run, name="fcdapf-sitl-scheduler", daemon=True)
+        self._thread.start()
+        log.info(
+            "emulator started: %d %s vehicle(s), speedup %g, clock %s: %s",
+            cfg.n_vehicles,
+            cfg.autopilot,
+            cfg.speedup,
+            cfg.clock,
+            ", ".join(self.connection_strings()),
+        )
+        return self
+
+    def stop(self, timeout_s: float = 5.0) -> None:
+        """Stop the scheduler and close every socket (idempotent). Re-raises a scheduler crash
+        as ``EmulatorError``."""
+        thread = self._thread
+        if thread is not None:
+            self._stop.set()
+            self._wake()
+            with self._time_cv:
+                self._time_cv.notify_all()
+            thread.join(timeout_s)
+            if thread.is_alive():  # pragma: no cover - the loop waits at most MAX_WAIT_S
+                log.error("emulator: scheduler did not stop within %.1f s", timeout_s)
+            self._thread = None
+        for link, _ in self._links:
+            link.close()
+        if self._wake_r is not None:
+            self._wake_r.close()
+            self._wake_w.close()
+            self._wake_r = self._wake_w = None
+        if self._started:
+            log.info("emulator stopped at vehicle time %.3f s", self.time_s)
+        self._started = False
+        if self._error is not None:
+            err, self._error = self._error, None
+            raise EmulatorError(f"emulator scheduler crashed: {err!r}") from err
+
+    def __enter__(self) -> Emulator:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    @property
+    def running(self) -> bool:
+        """Whether the scheduler thread is alive."""
+        return self._thread is not None and self._thread.is_alive()
+
+    # --- time ------------------------------------------------------------------------------------
+    @property
+    def time_s(self) -> float:
+        """Current vehicle time (s)."""
+        return self._ticks * self.config.tick_s
+
+    def advance(self, seconds: float, timeout_s: float = 60.0) -> float:
+        """Manual clock: run ``seconds`` of vehicle time (rounded to ticks) and return the new
+        vehicle time. ``EmulatorStateError`` with the wall clock, before start, or on timeout."""
+        if self.config.clock != "manual":
+            raise EmulatorStateError("Emulator.advance(): only with clock='manual'")
+        if not self.running:
+            raise EmulatorStateError("Emulator.advance(): the emulator is not running")
+        if not math.isfinite(seconds) or seconds < 0:
+            raise ValueError(f"advance(seconds={seconds!r}): expected a finite number >= 0")
+        n = round(seconds / self.config.tick_s)
+        deadline = time.monotonic() + timeout_s
+        with self._time_cv:
+            self._manual_target_ticks = max(self._manual_target_ticks, self._ticks) + n
+            target = self._manual_target_ticks
+            self._wake()
+            while self._ticks < target:
+                left = deadline - time.monotonic()
+                if left <= 0 or not self.running:
+                    raise EmulatorStateError(
+                        f"advance({seconds}): reached {self.time_s:.3f} s of "
+                        f"{target * self.config.tick_s:.3f} s"
+                    )
+                self._time_cv.wait(min(left, MAX_WAIT_S))
+        return self.time_s
+
+    def wait_for(
+        self, predicate: Callable[[Emulator], bool], timeout_s: float, poll_s: float = 0.01
+    ) -> bool:
+        """Wall clock: wait until ``predicate(self)`` (evaluated under the lock) holds; False on
+        timeout. With the manual clock it advances one tick per check instead of sleeping."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            with self.lock:
+                if predicate(self):
+                    return True
+            if time.monotonic() >= deadline:
+                return False
+            if self.config.clock == "manual":
+                self.advance(self.config.tick_s)
+            else:
+                self._stop.wait(poll_s)
+
+    # --- views -----------------------------------------------------------------------------------
+    def connection_strings(self) -> list[str]:
+        """pymavlink connection string a client uses for each vehicle's first link
+        (``udpin:127.0.0.1:14540`` for PX4, ``tcp:127.0.0.1:5760`` for ArduPilot)."""
+        return [self.client_endpoints(i)[0][1] for i in range(self.config.n_vehicles)]
+
+    def client_endpoints(self, i: int) -> list[tuple[str, str]]:
+        """(link name, pymavlink connection string) of every link of vehicle ``i``."""
+        out = []
+        for spec_link in self._vehicle_links(i):
+            out.append((spec_link.name, _client_string(spec_link, mavsdk=False)))
+        return out
+
+    def mavsdk_urls(self) -> list[str]:
+        """MAVSDK connection URL of each vehicle's first link (``udpin://127.0.0.1:14540``)."""
+        return [
+            _client_string(self._vehicle_links(i)[0], mavsdk=True)
+            for i in range(self.config.n_vehicles)
+        ]
+
+    def _vehicle_links(self, i: int) -> list[Link]:
+        if self.vehicles:
+            return self.vehicles[i].links
+        return [make_link(spec) for spec in self.config.links(i)]
+
+    def vehicle_status(self, i: int) -> VehicleStatus:
+        """A consistent copy of vehicle ``i``'s state."""
+        with self.lock:
+            v = self.vehicles[i]
+            x = v.fleet.state[0]
+            snap = v.snapshot()
+            return VehicleStatus(
+                sysid=v.sysid,
+                t_s=v.t_s,
+                mode=v.mode.name,
+                custom_mode=v.mode.custom_mode,
+                armed=v.armed,
+                landed=v.landed,
+                failsafe=v.failsafe,
+                behaviour=v.behaviour.name,
+                pos_ned_m=(float(x[0]), float(x[1]), float(x[2])),
+                vel_ned_m_s=(float(x[6]), float(x[7]), float(x[8])),
+                yaw_rad=float(x[5]),
+                battery_pct=snap.batt_remaining_pct,
+                last_setpoint_t_s=v.setpoint_t,
+                counters=asdict(v.counters),
+            )
+
+    def stats(self) -> EmulatorStats:
+        """Counters of the scheduler, every link and every vehicle."""
+        with self.lock:
+            links = []
+            for link, v in self._links:
+                entry: dict[str, Any] = {
+                    "vehicle": v.sysid,
+                    "name": link.name,
+                    "local": link.local_address(),
+                    **asdict(link.counters),
+                    "parse": asdict(link.parse),
+                }
+                if isinstance(link, TcpServerLink):
+                    entry["clients"] = link.n_clients
+                links.append(entry)
+            vehicles = []
+            for v in self.vehicles:
+                vehicles.append(
+                    {
+                        "sysid": v.sysid,
+                        "counters": asdict(v.counters),
+                        "signing": None if v.signing is None else asdict(v.signing.counters),
+                    }
+                )
+            wall = time.perf_counter() - self._wall_start if self._wall_start else 0.0
+            return EmulatorStats(
+                vehicle_time_s=self.time_s,
+                wall_time_s=wall,
+                ticks=self._ticks,
+                passes=self._passes,
+                lag_resets=self._lag_resets,
+                links=links,
+                vehicles=vehicles,
+            )
+
+    def call(self, fn: Callable[[Emulator], T]) -> T:
+        """Run ``fn(self)`` under the scheduler lock (e.g. to poke a vehicle from a test)."""
+        with self.lock:
+            return fn(self)
+
+    # --- the scheduler ----------------------------------------------------------------------------
+    def _run(self) -> None:
+        try:
+            self._loop()
+        except BaseException as exc:  # pragma: no cover - reported by stop()
+            log.exception("emulator scheduler crashed")
+            self._error = exc
+        finally:
+            with self._time_cv:
+                self._time_cv.notify_all()
+
+    def _loop(self) -> None:
+        cfg = self.config
+        tick = cfg.tick_s
+        steps = cfg.steps_per_tick
+        manual = cfg.clock == "manual"
+        speedup = cfg.speedup
+        max_lag_ticks = max(1, round(cfg.max_lag_s / tick))
+        anchor_wall = time.perf_counter()
+        anchor_ticks = 0
+        timeout = 0.0
+        while not self._stop.is_set():
+            by_sock: dict[Any, Link] = {}
+            for link, _ in self._links:
+                for s in link.sockets():
+                    by_sock[s] = link
+            try:
+                readable, _, _ = select.select([self._wake_r, *by_sock], [], [], timeout)
+            except (OSError, ValueError):  # a socket closed under us during stop()
+                if self._stop.is_set():
+                    return
+                readable = list(by_sock)
+            if self._wake_r in readable:
+                self._drain_wakeups()
+            with self._time_cv:
+                self._passes += 1
+                self._read(readable, by_sock)
+                if manual:
+                    target = self._manual_target_ticks
+                else:
+                    elapsed = time.perf_counter() - anchor_wall
+                    target = anchor_ticks + int(elapsed * speedup / tick + 1e-9)
+                    if target - self._ticks > max_lag_ticks:
+                        self._lag_resets += 1
+                        anchor_wall = time.perf_counter()
+                        anchor_ticks = self._ticks
+                        target = self._ticks + 1
+                n = 0
+                while self._ticks < target and n < MAX_TICKS_PER_PASS:
+                    self._tick(tick, steps)
+                    n += 1
+                for link, _ in self._links:
+                    link.flush()
+                if manual:
+                    self._time_cv.notify_all()
+                behind = self._ticks < target
+                if behind:
+                    timeout = 0.0
+                elif manual:
+                    timeout = MAX_WAIT_S
+                else:
+                    due_wall = anchor_wall + ((self._ticks + 1 - anchor_ticks) * tick) / speedup
+                    timeout = min(MAX_WAIT_S, max(0.0, due_wall - time.perf_counter()))
+
+    def _wake(self) -> None:
+        try:
+            self._wake_w.send(b"\x00")
+        except (BlockingIOError, OSError):  # already pending, or closed during stop()
+            pass
+
+    def _drain_wakeups(self) -> None:
+        try:
+            while self._wake_r.recv(4096):
+                pass
+        except (BlockingIOError, OSError):
+            pass
+
+    def _read(self, readable: list[Any], by_sock: dict[Any, Link]) -> None:
+        max_reads = self.config.max_rx_per_poll
+        owners = self._owners
+        seen: set[int] = set()
+        for s in readable:
+            link = by_sock.get(s)
+            if link is None or id(link) in seen:
+                continue
+            seen.add(id(link))
+            v = owners[id(link)]
+            for frame in link.poll(max_reads):
+                v.handle(frame, link)
+
+    def _tick(self, tick: float, steps: int) -> None:
+        t = self._ticks * tick
+        vehicles = self.vehicles
+        for v in vehicles:
+            v.pre_step(t)
+        for v in vehicles:
+            v.step(steps)
+        self._ticks += 1
+        t = self._ticks * tick
+        for v in vehicles:
+            v.post_step(t)
+
+
+def _client_string(link: Link, mavsdk: bool) -> str:
+    """The address a client uses to talk to ``link``."""
+    if isinstance(link, UdpLink):
+        host, port = link.spec.remote or link.local_address()
+        return f"udpin://{host}:{port}" if mavsdk else f"udpin:{host}:{port}"
+    host, port = link.local_address()
+    return f"tcpout://{host}:{port}" if mavsdk else f"tcp:{host}:{port}"
+
+
+__all__ = ["FLAVOURS", "Emulator", "EmulatorStats", "VehicleStatus"]

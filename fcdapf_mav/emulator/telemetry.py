@@ -1,0 +1,411 @@
+"""Telemetry: what each streamed message carries, default rates, and per-link stream scheduling.
+
+A ``Snapshot`` is one vehicle's state at one scheduler tick, already in MAVLink units and frames
+(built once per tick by the vehicle, only if something is due). Each ``enc_*`` function turns a
+snapshot into the message's field values in declaration order; ``codec.packer`` packs them.
+
+Default rates are PX4's onboard link (``mavlink_main.cpp``, mode ``onboard``) for the PX4 flavour
+and the rates MAVProxy / sim_vehicle.py request from ArduPilot SITL for the ArduPilot flavour.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from fcdapf_mav.emulator.codec import packer
+
+UINT16_MAX = 65535
+INT16_MAX = 32767
+
+# MAV_SYS_STATUS_SENSOR bits
+SENSOR_GYRO = 0x01
+SENSOR_ACCEL = 0x02
+SENSOR_MAG = 0x04
+SENSOR_ABS_PRESSURE = 0x08
+SENSOR_GPS = 0x20
+SENSOR_ANGULAR_RATE_CONTROL = 0x400
+SENSOR_ATTITUDE_STABILIZATION = 0x800
+SENSOR_YAW_POSITION = 0x1000
+SENSOR_Z_ALTITUDE_CONTROL = 0x2000
+SENSOR_XY_POSITION_CONTROL = 0x4000
+SENSOR_MOTOR_OUTPUTS = 0x8000
+SENSOR_AHRS = 0x200000
+SENSOR_BATTERY = 0x2000000
+SENSOR_PREARM_CHECK = 0x10000000
+
+SENSORS_PRESENT = (
+    SENSOR_GYRO
+    | SENSOR_ACCEL
+    | SENSOR_MAG
+    | SENSOR_ABS_PRESSURE
+    | SENSOR_GPS
+    | SENSOR_ANGULAR_RATE_CONTROL
+    | SENSOR_ATTITUDE_STABILIZATION
+    | SENSOR_YAW_POSITION
+    | SENSOR_Z_ALTITUDE_CONTROL
+    | SENSOR_XY_POSITION_CONTROL
+    | SENSOR_MOTOR_OUTPUTS
+    | SENSOR_AHRS
+    | SENSOR_BATTERY
+    | SENSOR_PREARM_CHECK
+)
+"""Everything the emulated autopilot has; all of it enabled and, once booted, healthy."""
+SENSORS_NOT_READY = SENSOR_GPS | SENSOR_AHRS | SENSOR_PREARM_CHECK
+"""Health bits that stay clear until the boot time has passed (no GPS fix / EKF yet)."""
+
+
+@dataclass(slots=True)
+class Snapshot:
+    """One vehicle at one tick, in MAVLink units (SI unless the name says otherwise)."""
+
+    t_s: float = 0.0
+    boot_ms: int = 0
+    usec: int = 0
+    unix_usec: int = 0
+    north_m: float = 0.0
+    east_m: float = 0.0
+    down_m: float = 0.0
+    vn_m_s: float = 0.0
+    ve_m_s: float = 0.0
+    vd_m_s: float = 0.0
+    roll_rad: float = 0.0
+    pitch_rad: float = 0.0
+    yaw_rad: float = 0.0
+    p_rad_s: float = 0.0
+    q_rad_s: float = 0.0
+    r_rad_s: float = 0.0
+    lat_e7: int = 0
+    lon_e7: int = 0
+    alt_amsl_m: float = 0.0
+    home_lat_e7: int = 0
+    home_lon_e7: int = 0
+    home_alt_m: float = 0.0
+    mav_type: int = 2
+    autopilot: int = 12
+    base_mode: int = 1
+    custom_mode: int = 0
+    system_status: int = 3
+    landed_state: int = 1
+    vtol_state: int = 0
+    sensors_health: int = SENSORS_PRESENT
+    gps_fix: int = 3
+    satellites: int = 12
+    batt_voltage_v: float = 16.8
+    batt_current_a: float = 0.0
+    batt_remaining_pct: int = 100
+    batt_consumed_mah: float = 0.0
+    batt_energy_j: float = 0.0
+    batt_time_remaining_s: int = 0
+    throttle_pct: int = 0
+    drop_rate_comm: int = 0
+    errors_comm: int = 0
+    target: tuple[int, int, tuple[float, ...]] | None = None
+    """Last accepted setpoint: (frame, type_mask, (x, y, z, vx, vy, vz, afx, afy, afz, yaw,
+    yaw_rate)) in local NED of this vehicle."""
+
+
+def quaternion_from_euler(roll: float, pitch: float, yaw: float) -> tuple[float, ...]:
+    """(w, x, y, z) of Z-Y-X Euler angles (rad), as ATTITUDE_QUATERNION's q1..q4."""
+    cr, sr = math.cos(roll * 0.5), math.sin(roll * 0.5)
+    cp, sp = math.cos(pitch * 0.5), math.sin(pitch * 0.5)
+    cy, sy = math.cos(yaw * 0.5), math.sin(yaw * 0.5)
+    return (
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    )
+
+
+def _cdeg_heading(yaw: float) -> int:
+    return round(math.degrees(yaw) * 100.0) % 36000
+
+
+def _clamp16(v: float) -> int:
+    return max(-32768, min(32767, round(v)))
+
+
+# --- encoders: field values in declaration order -----------------------------------------------
+def enc_heartbeat(s: Snapshot) -> list:
+    """HEARTBEAT (0)."""
+    return [s.mav_type, s.autopilot, s.base_mode, s.custom_mode, s.system_status, 3]
+
+
+def enc_sys_status(s: Snapshot) -> list:
+    """SYS_STATUS (1): sensor bits, battery, comm errors (our drop counters)."""
+    return [
+        SENSORS_PRESENT,
+        SENSORS_PRESENT,
+        s.sensors_health,
+        150,
+        int(s.batt_voltage_v * 1000.0),
+        _clamp16(s.batt_current_a * 100.0),
+        s.batt_remaining_pct,
+        s.drop_rate_comm,
+        s.errors_comm & 0xFFFF,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+    ]
+
+
+def enc_system_time(s: Snapshot) -> list:
+    """SYSTEM_TIME (2): Unix time of the vehicle clock and time since boot."""
+    return [s.unix_usec, s.boot_ms]
+
+
+def enc_gps_raw_int(s: Snapshot) -> list:
+    """GPS_RAW_INT (24): a perfect 3D fix at the true position."""
+    speed = math.hypot(s.vn_m_s, s.ve_m_s)
+    cog = round(math.degrees(math.atan2(s.ve_m_s, s.vn_m_s)) * 100.0) % 36000
+    return [
+        s.usec,
+        s.gps_fix,
+        s.lat_e7,
+        s.lon_e7,
+        int(s.alt_amsl_m * 1000.0),
+        80,
+        120,
+        int(speed * 100.0),
+        cog if speed > 0.2 else UINT16_MAX,
+        s.satellites,
+        int(s.alt_amsl_m * 1000.0),
+        300,
+        500,
+        100,
+        0,
+        0,
+    ]
+
+
+def enc_attitude(s: Snapshot) -> list:
+    """ATTITUDE (30): Euler angles (rad) and body rates (rad/s)."""
+    return [s.boot_ms, s.roll_rad, s.pitch_rad, s.yaw_rad, s.p_rad_s, s.q_rad_s, s.r_rad_s]
+
+
+def enc_attitude_quaternion(s: Snapshot) -> list:
+    """ATTITUDE_QUATERNION (31): q1 = w."""
+    w, x, y, z = quaternion_from_euler(s.roll_rad, s.pitch_rad, s.yaw_rad)
+    return [s.boot_ms, w, x, y, z, s.p_rad_s, s.q_rad_s, s.r_rad_s, (0.0, 0.0, 0.0, 0.0)]
+
+
+def enc_local_position_ned(s: Snapshot) -> list:
+    """LOCAL_POSITION_NED (32): relative to this vehicle's EKF origin (its start point)."""
+    return [s.boot_ms, s.north_m, s.east_m, s.down_m, s.vn_m_s, s.ve_m_s, s.vd_m_s]
+
+
+def enc_global_position_int(s: Snapshot) -> list:
+    """GLOBAL_POSITION_INT (33): lat/lon 1e7 deg, alt mm AMSL, relative alt mm, cm/s, cdeg."""
+    return [
+        s.boot_ms,
+        s.lat_e7,
+        s.lon_e7,
+        int(s.alt_amsl_m * 1000.0),
+        int((s.alt_amsl_m - s.home_alt_m) * 1000.0),
+        _clamp16(s.vn_m_s * 100.0),
+        _clamp16(s.ve_m_s * 100.0),
+        _clamp16(s.vd_m_s * 100.0),
+        _cdeg_heading(s.yaw_rad),
+    ]
+
+
+def enc_vfr_hud(s: Snapshot) -> list:
+    """VFR_HUD (74): no wind, so airspeed = groundspeed."""
+    speed = math.hypot(s.vn_m_s, s.ve_m_s)
+    heading = round(math.degrees(s.yaw_rad)) % 360
+    return [speed, speed, heading, s.throttle_pct, s.alt_amsl_m, -s.vd_m_s]
+
+
+def enc_altitude(s: Snapshot) -> list:
+    """ALTITUDE (141): flat ground at home altitude, so terrain clearance = relative altitude."""
+    rel = s.alt_amsl_m - s.home_alt_m
+    return [s.usec, s.alt_amsl_m, s.alt_amsl_m, -s.down_m, rel, math.nan, max(rel, 0.0)]
+
+
+def enc_battery_status(s: Snapshot) -> list:
+    """BATTERY_STATUS (147): pack voltage in cell 0 (cells not measured), hJ energy."""
+    volts = [int(s.batt_voltage_v * 1000.0)] + [UINT16_MAX] * 9
+    return [
+        0,
+        1,
+        3,
+        INT16_MAX,
+        volts,
+        _clamp16(s.batt_current_a * 100.0),
+        int(s.batt_consumed_mah),
+        int(s.batt_energy_j / 100.0),
+        s.batt_remaining_pct,
+        s.batt_time_remaining_s,
+        1 if s.batt_remaining_pct > 15 else 2,
+        (0, 0, 0, 0),
+        0,
+        0,
+    ]
+
+
+def enc_extended_sys_state(s: Snapshot) -> list:
+    """EXTENDED_SYS_STATE (245)."""
+    return [s.vtol_state, s.landed_state]
+
+
+def enc_home_position(s: Snapshot) -> list:
+    """HOME_POSITION (242): home is the vehicle's start point, the local origin."""
+    return [
+        s.home_lat_e7,
+        s.home_lon_e7,
+        int(s.home_alt_m * 1000.0),
+        0.0,
+        0.0,
+        0.0,
+        (1.0, 0.0, 0.0, 0.0),
+        0.0,
+        0.0,
+        0.0,
+        s.usec,
+    ]
+
+
+def enc_position_target_local_ned(s: Snapshot) -> list | None:
+    """POSITION_TARGET_LOCAL_NED (85): the setpoint in force (None: nothing to echo)."""
+    if s.target is None:
+        return None
+    frame, type_mask, v = s.target
+    return [s.boot_ms, frame, type_mask, *v]
+
+
+Encoder = Callable[[Snapshot], "list | None"]
+
+
+@dataclass(frozen=True)
+class StreamDef:
+    """One streamable message: encoder and default rates (Hz) of the two flavours."""
+
+    name: str
+    encode: Encoder
+    px4_hz: float
+    ardupilot_hz: float
+
+
+STREAMS: tuple[StreamDef, ...] = (
+    StreamDef("HEARTBEAT", enc_heartbeat, 1.0, 1.0),
+    StreamDef("SYS_STATUS", enc_sys_status, 5.0, 2.0),
+    StreamDef("SYSTEM_TIME", enc_system_time, 1.0, 1.0),
+    StreamDef("GPS_RAW_INT", enc_gps_raw_int, 5.0, 2.0),
+    StreamDef("ATTITUDE", enc_attitude, 100.0, 4.0),
+    StreamDef("ATTITUDE_QUATERNION", enc_attitude_quaternion, 50.0, 0.0),
+    StreamDef("LOCAL_POSITION_NED", enc_local_position_ned, 30.0, 4.0),
+    StreamDef("GLOBAL_POSITION_INT", enc_global_position_int, 50.0, 4.0),
+    StreamDef("VFR_HUD", enc_vfr_hud, 4.0, 4.0),
+    StreamDef("ALTITUDE", enc_altitude, 10.0, 0.0),
+    StreamDef("BATTERY_STATUS", enc_battery_status, 0.5, 1.0),
+    StreamDef("EXTENDED_SYS_STATE", enc_extended_sys_state, 5.0, 1.0),
+    StreamDef("HOME_POSITION", enc_home_position, 0.5, 0.2),
+    StreamDef("POSITION_TARGET_LOCAL_NED", enc_position_target_local_ned, 10.0, 4.0),
+)
+STREAMS_BY_ID: dict[int, StreamDef] = {packer(d.name).msgid: d for d in STREAMS}
+STREAMS_BY_NAME: dict[str, StreamDef] = {d.name: d for d in STREAMS}
+
+# ArduPilot's REQUEST_DATA_STREAM groups (GCS_MAVLINK stream ids) -> messages they switch.
+AP_DATA_STREAM_GROUPS: dict[int, tuple[str, ...]] = {
+    1: (),  # RAW_SENSORS: nothing emulated
+    2: ("SYS_STATUS", "GPS_RAW_INT", "POSITION_TARGET_LOCAL_NED"),  # EXTENDED_STATUS
+    3: (),  # RC_CHANNELS
+    6: ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"),  # POSITION
+    10: ("ATTITUDE",),  # EXTRA1
+    11: ("VFR_HUD",),  # EXTRA2
+    12: ("BATTERY_STATUS", "SYSTEM_TIME", "EXTENDED_SYS_STATE"),  # EXTRA3
+}
+AP_DATA_STREAM_GROUPS[0] = tuple(
+    sorted({m for group in AP_DATA_STREAM_GROUPS.values() for m in group})
+)
+
+
+@dataclass(slots=True)
+class _Stream:
+    defn: StreamDef
+    msgid: int
+    crc_extra: int
+    interval_s: float
+    next_due_s: float
+
+
+@dataclass
+class StreamTable:
+    """The telemetry schedule of one link of one vehicle (intervals in vehicle seconds).
+
+    ``due(t)`` returns the streams to send at tick time ``t``; a stream's next send time advances
+    by its interval, so the average rate is exact even when it is not a multiple of the tick.
+    """
+
+    flavour: str
+    overrides_hz: dict[str, float] = field(default_factory=dict)
+    _streams: dict[str, _Stream] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for d in STREAMS:
+            p = packer(d.name)
+            s = _Stream(d, p.msgid, p.crc_extra, 0.0, 0.0)
+            self._streams[d.name] = s
+            self.set_default(d.name)
+
+    def default_hz(self, name: str) -> float:
+        """Default rate (Hz) of stream ``name`` in this flavour (config overrides included)."""
+        if name in self.overrides_hz:
+            return self.overrides_hz[name]
+        d = STREAMS_BY_NAME[name]
+        return d.px4_hz if self.flavour == "px4" else d.ardupilot_hz
+
+    def set_default(self, name: str) -> None:
+        """Back to the default rate."""
+        self.set_rate(name, self.default_hz(name))
+
+    def set_rate(self, name: str, hz: float, now_s: float | None = None) -> None:
+        """Set stream ``name`` to ``hz`` (0 stops it); ``KeyError`` if it is not streamable."""
+        s = self._streams[name]
+        s.interval_s = 1.0 / hz if hz > 0 else 0.0
+        if now_s is not None:
+            s.next_due_s = now_s
+        return None
+
+    def interval_us(self, name: str) -> int:
+        """MESSAGE_INTERVAL.interval_us: -1 stopped, else the interval in microseconds."""
+        s = self._streams[name]
+        return round(s.interval_s * 1e6) if s.interval_s > 0 else -1
+
+    def due(self, t_s: float) -> list[_Stream]:
+        """Streams to send at tick time ``t_s`` (their next due time is advanced)."""
+        out = []
+        eps = 1e-9
+        for s in self._streams.values():
+            iv = s.interval_s
+            if iv <= 0.0 or t_s + eps < s.next_due_s:
+                continue
+            out.append(s)
+            s.next_due_s += iv
+            if s.next_due_s <= t_s + eps:
+                s.next_due_s = t_s + iv
+        return out
+
+    def streams(self) -> dict[str, _Stream]:
+        """All streams by name (read-only use)."""
+        return self._streams
+
+
+__all__ = [
+    "AP_DATA_STREAM_GROUPS",
+    "SENSORS_NOT_READY",
+    "SENSORS_PRESENT",
+    "STREAMS",
+    "STREAMS_BY_ID",
+    "STREAMS_BY_NAME",
+    "Snapshot",
+    "StreamDef",
+    "StreamTable",
+    "quaternion_from_euler",
+]

@@ -1,0 +1,752 @@
+"""One emulated vehicle: its MAVLink state machine on top of a one-vehicle ``Fleet``.
+
+What both autopilots do alike lives here: target filtering, signing, commands and their acks,
+arming rules, parameters, telemetry, timesync, the minimal mission protocol. Where PX4 and
+ArduPilot differ the vehicle asks its ``Flavour`` (px4.py, ardupilot.py).
+
+The scheduler (emulator.py) owns time and calls, per tick: ``pre_step(t)`` (mode logic,
+failsafes), ``step()`` (physics), ``post_step(t)`` (telemetry). Incoming frames are handled as soon
+as they are read, at the current vehicle time, so acks never wait for a tick.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from fcdapf_mav.control.api import Behaviour
+from fcdapf_mav.control.errors import BehaviourError, NonFiniteStateError, SetpointError
+from fcdapf_mav.control.fleet import Fleet
+from fcdapf_mav.emulator import telemetry as tm
+from fcdapf_mav.emulator.codec import (
+    DecodeError,
+    Frame,
+    SigningState,
+    decode_frame,
+    frame_v2,
+    mavlink,
+    packer,
+)
+from fcdapf_mav.emulator.config import EmulatorConfig
+from fcdapf_mav.emulator.errors import EmulatorConfigError
+from fcdapf_mav.emulator.flavour import (
+    MAV_RESULT_ACCEPTED,
+    MAV_RESULT_FAILED,
+    MAV_RESULT_UNSUPPORTED,
+    Flavour,
+)
+from fcdapf_mav.emulator.geo import GeoPoint, ned_to_geodetic
+from fcdapf_mav.emulator.link import Link
+from fcdapf_mav.emulator.modes import FlightMode, ModeKind
+from fcdapf_mav.emulator.params import ParamSetError, ParamTable
+from fcdapf_mav.emulator.setpoints import Setpoint
+from fcdapf_mav.state import PHI, PSI, THETA, VN, X
+
+log = logging.getLogger(__name__)
+
+Msg = mavlink.MAVLink_message
+"""A decoded pymavlink message."""
+
+COMP_ID = 1
+MAV_TYPE_QUADROTOR = 2
+MAV_TYPE_GCS = 6
+FORCE_MAGIC = 21196.0
+"""param2 of MAV_CMD_COMPONENT_ARM_DISARM that skips the checks."""
+
+MAV_STATE_STANDBY = 3
+MAV_STATE_ACTIVE = 4
+MAV_STATE_CRITICAL = 5
+LANDED_ON_GROUND = 1
+LANDED_IN_AIR = 2
+LANDED_TAKEOFF = 3
+LANDED_LANDING = 4
+
+CMD_NAV_LOITER_UNLIM = 17
+CMD_NAV_RETURN_TO_LAUNCH = 20
+CMD_NAV_LAND = 21
+CMD_NAV_TAKEOFF = 22
+CMD_DO_SET_MODE = 176
+CMD_COMPONENT_ARM_DISARM = 400
+CMD_GET_MESSAGE_INTERVAL = 510
+CMD_SET_MESSAGE_INTERVAL = 511
+CMD_REQUEST_MESSAGE = 512
+CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
+
+PARAMS_PER_TICK = 20
+"""PARAM_VALUEs of a PARAM_REQUEST_LIST sent per scheduler tick (keeps the tick bounded)."""
+NOMINAL_CELL_V = 3.7
+"""Nominal LiPo cell voltage (V) for mAh <-> J."""
+
+
+@dataclass(slots=True)
+class VehicleCounters:
+    """Per-vehicle message accounting (cumulative)."""
+
+    rx_frames: int = 0
+    rx_not_for_us: int = 0
+    rx_unhandled: int = 0
+    rx_malformed: int = 0
+    rx_signing_rejected: int = 0
+    commands: int = 0
+    commands_unsupported: int = 0
+    setpoints: int = 0
+    setpoints_rejected: int = 0
+    setpoints_ignored: int = 0
+    params_rejected: int = 0
+    failsafes: int = 0
+    physics_errors: int = 0
+    tx_frames: int = 0
+
+
+def _f(value: float) -> float:
+    """A command parameter as a float with NaN kept (MAVSDK sends NaN for unused params)."""
+    return float(value)
+
+
+def _i(value: float, default: int = 0) -> int:
+    """A command parameter as an int (NaN / inf -> ``default``)."""
+    return int(value) if math.isfinite(value) else default
+
+
+class EmulatedVehicle:
+    """A MAVLink autopilot around one simulated quadrotor."""
+
+    def __init__(
+        self,
+        index: int,
+        config: EmulatorConfig,
+        flavour: Flavour,
+        links: list[Link],
+        start_unix_s: float,
+    ) -> None:
+        self.index = index
+        self.sysid = index + 1
+        self.compid = COMP_ID
+        self.cfg = config
+        self.flavour = flavour
+        self.links = links
+        self.start_unix_s = start_unix_s
+        self.fleet = Fleet(
+            1, airframe=config.airframe, params=config.control_params, dt_s=config.dt_s
+        )
+        lat, lon, alt = ned_to_geodetic(0.0, index * config.spacing_m, 0.0, config.home)
+        self.home = GeoPoint(lat, lon, alt)
+        """This vehicle's home and local-frame origin (its start point)."""
+        overrides = dict(config.params)
+        specs = flavour.param_specs(self.sysid)
+        known = {s.name for s in specs} | set(self.fleet.param_names())
+        unknown = sorted(set(overrides) - known)
+        if unknown:
+            raise EmulatorConfigError("params", unknown, f"names among {sorted(known)}")
+        try:
+            self.params = ParamTable(
+                specs,
+                self.fleet.param_names(),
+                self.fleet.get_param,
+                self.fleet.set_param,
+                flavour.bytewise_params,
+                overrides,
+            )
+        except ParamSetError as exc:
+            raise EmulatorConfigError(f"params[{exc.name}]", exc.value, exc.expected) from exc
+        self.streams = {
+            id(link): tm.StreamTable(flavour.name, dict(config.rates_hz)) for link in links
+        }
+        self.signing: SigningState | None = (
+            SigningState(config.signing_key, flavour.allow_unsigned)
+            if config.signing_key is not None
+            else None
+        )
+        self.counters = VehicleCounters()
+        self.t_s = 0.0
+        self.mode: FlightMode = flavour.boot_mode
+        self.failsafe = False
+        self.setpoint: Setpoint | None = None
+        self.setpoint_t = -math.inf
+        self.setpoint_frame = 1
+        self.takeoff_alt_m = math.nan
+        self.arm_t = -math.inf
+        self.has_flown = False
+        self.landed_since: float | None = None
+        self.gcs_heartbeat_t: float | None = None
+        self.gcs_lost = False
+        self._param_queue: deque[tuple[Link, int]] = deque()
+        self._snap = tm.Snapshot()
+        self._snap_t = -1.0
+        self._omega_max_sq = 4.0 * config.airframe.omega_max**2
+        self._handlers = {
+            mavlink.MAVLINK_MSG_ID_HEARTBEAT: self._on_heartbeat,
+            mavlink.MAVLINK_MSG_ID_COMMAND_LONG: self._on_command_long,
+            mavlink.MAVLINK_MSG_ID_COMMAND_INT: self._on_command_int,
+            mavlink.MAVLINK_MSG_ID_SET_MODE: self._on_set_mode,
+            mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED: self._on_setpoint,
+            mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT: self._on_setpoint,
+            mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_LIST: self._on_param_request_list,
+            mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_READ: self._on_param_request_read,
+            mavlink.MAVLINK_MSG_ID_PARAM_SET: self._on_param_set,
+            mavlink.MAVLINK_MSG_ID_TIMESYNC: self._on_timesync,
+            mavlink.MAVLINK_MSG_ID_PING: self._on_ping,
+            mavlink.MAVLINK_MSG_ID_SETUP_SIGNING: self._on_setup_signing,
+            mavlink.MAVLINK_MSG_ID_REQUEST_DATA_STREAM: self._on_request_data_stream,
+            mavlink.MAVLINK_MSG_ID_MISSION_REQUEST_LIST: self._on_mission_request_list,
+            mavlink.MAVLINK_MSG_ID_MISSION_COUNT: self._on_mission_count,
+            mavlink.MAVLINK_MSG_ID_MISSION_CLEAR_ALL: self._on_mission_clear_all,
+        }
+
+    # --- state views ----------------------------------------------------------------------------
+    @property
+    def armed(self) -> bool:
+        """Whether the motors are armed."""
+        return bool(self.fleet.armed[0])
+
+    @property
+    def landed(self) -> bool:
+        """The controller's landed detector."""
+        return bool(self.fleet.landed[0])
+
+    @property
+    def behaviour(self) -> Behaviour:
+        """The controller behaviour running now."""
+        return Behaviour(int(self.fleet.behaviour[0]))
+
+    @property
+    def behaviour_done(self) -> bool:
+        """TAKEOFF at altitude, LAND/RTL landed."""
+        return bool(self.fleet.behaviour_done[0])
+
+    @property
+    def position_valid(self) -> bool:
+        """The 'estimator' has converged (after ``boot_time_s``)."""
+        return self.t_s >= self.cfg.boot_time_s
+
+    def pos_ned(self) -> tuple[float, float, float]:
+        """Local NED position (m) relative to this vehicle's home."""
+        x = self.fleet.state[0]
+        return float(x[X]), float(x[X + 1]), float(x[X + 2])
+
+    def heading_rad(self) -> float:
+        """Yaw (rad)."""
+        return float(self.fleet.state[0, PSI])
+
+    def height_m(self) -> float:
+        """Height above home (m)."""
+        return -float(self.fleet.state[0, X + 2])
+
+    # --- controller actions ---------------------------------------------------------------------
+    def set_behaviour(self, behaviour: Behaviour, **kwargs: float) -> None:
+        """Start a controller behaviour; a refused request is logged, never raised."""
+        try:
+            self.fleet.set_behaviour(0, behaviour, **kwargs)
+        except BehaviourError as exc:
+            log.warning("vehicle %d: %s", self.sysid, exc)
+
+    def start_kind(self, kind: ModeKind) -> None:
+        """Run the controller behaviour of a mode kind (called on mode entry and on arming)."""
+        armed, in_air = self.armed, not self.landed
+        if not armed:
+            return
+        if kind == ModeKind.TAKEOFF:
+            alt = self.takeoff_alt_m
+            if not math.isfinite(alt):
+                alt = self.params.get("MIS_TAKEOFF_ALT")
+            self.set_behaviour(Behaviour.TAKEOFF, alt_m=max(0.1, alt))
+        elif kind == ModeKind.SETPOINT:
+            if self.setpoint is not None:
+                self.set_behaviour(Behaviour.SETPOINT)
+            elif in_air:
+                self.set_behaviour(Behaviour.HOLD)
+        elif not in_air:
+            self.set_behaviour(Behaviour.IDLE)
+        elif kind == ModeKind.HOLD:
+            self.set_behaviour(Behaviour.HOLD)
+        elif kind == ModeKind.LAND:
+            self.set_behaviour(Behaviour.LAND)
+        elif kind == ModeKind.RTL:
+            self.set_behaviour(Behaviour.RTL)
+
+    def apply_setpoint(self, sp: Setpoint, frame: int) -> bool:
+        """Record ``sp`` (proof of life) and hand it to the controller; False if it refused."""
+        try:
+            self.fleet.set_setpoint(
+                0,
+                sp.flags,
+                None if sp.pos_ned is None else np.asarray(sp.pos_ned),
+                None if sp.vel_ned is None else np.asarray(sp.vel_ned),
+                None if sp.acc_ned is None else np.asarray(sp.acc_ned),
+                sp.yaw_rad,
+                sp.yaw_rate_rad_s,
+            )
+        except SetpointError as exc:
+            log.debug("vehicle %d: setpoint refused: %s", self.sysid, exc)
+            self.counters.setpoints_rejected += 1
+            return False
+        self.setpoint = sp
+        self.setpoint_t = self.t_s
+        self.setpoint_frame = frame
+        self.counters.setpoints += 1
+        return True
+
+    def enter_mode(self, mode: FlightMode, failsafe: bool = False) -> None:
+        """Switch to ``mode`` (already checked) and start its behaviour."""
+        if mode != self.mode:
+            log.info("vehicle %d: mode %s -> %s", self.sysid, self.mode.name, mode.name)
+        self.mode = mode
+        self.failsafe = failsafe
+        self.flavour.on_mode_entered(self, mode)
+
+    def request_mode(self, mode: FlightMode | None) -> int:
+        """A client's mode request: the COMMAND_ACK result."""
+        if mode is None or not self.flavour.can_enter(self, mode):
+            return self.flavour.refuse_result
+        self.enter_mode(mode)
+        return MAV_RESULT_ACCEPTED
+
+    def arm(self, force: bool = False) -> int:
+        """Arm if the checks pass (``force`` skips them): the COMMAND_ACK result."""
+        if self.armed:
+            return MAV_RESULT_ACCEPTED
+        if not force and (not self.position_valid or not self.flavour.can_arm(self)):
+            return self.flavour.refuse_result
+        self.fleet.arm(0)
+        self.arm_t = self.t_s
+        self.has_flown = False
+        self.landed_since = None
+        self.gcs_lost = False
+        log.info("vehicle %d: armed in %s", self.sysid, self.mode.name)
+        self.flavour.on_mode_entered(self, self.mode)
+        return MAV_RESULT_ACCEPTED
+
+    def disarm(self, force: bool = False, reason: str = "command") -> int:
+        """Disarm (refused in the air unless ``force``): the COMMAND_ACK result."""
+        if not self.armed:
+            return MAV_RESULT_ACCEPTED
+        if not force and not self.landed:
+            return self.flavour.refuse_result
+        self.fleet.disarm(0)
+        self.failsafe = False
+        self.landed_since = None
+        log.info("vehicle %d: disarmed (%s)", self.sysid, reason)
+        return MAV_RESULT_ACCEPTED
+
+    def failsafe_action(self, kind: ModeKind | None, what: str) -> None:
+        """Enter a failsafe: switch to the mode of ``kind``, or disarm when ``kind`` is None."""
+        self.counters.failsafes += 1
+        log.warning("vehicle %d: failsafe (%s)", self.sysid, what)
+        if kind is None:
+            self.disarm(force=True, reason=what)
+            return
+        self.enter_mode(self.flavour.mode_for(kind), failsafe=True)
+
+    def offboard_signal_ok(self) -> bool:
+        """A setpoint arrived within COM_OF_LOSS_T (PX4's offboard availability check)."""
+        return self.setpoint is not None and (
+            self.t_s - self.setpoint_t <= self.params.get("COM_OF_LOSS_T")
+        )
+
+    # --- scheduler hooks ------------------------------------------------------------------------
+    def pre_step(self, t_s: float) -> None:
+        """Mode logic and failsafes at tick start ``t_s``."""
+        self.t_s = t_s
+        if self.armed:
+            if self.landed:
+                if self.landed_since is None:
+                    self.landed_since = t_s
+            else:
+                self.landed_since = None
+                self.has_flown = True
+        self.flavour.tick(self, t_s)
+
+    def step(self, n_steps: int) -> None:
+        """Advance the physics by ``n_steps``; a numerical failure is counted, not raised."""
+        try:
+            self.fleet.step(n_steps)
+        except NonFiniteStateError as exc:
+            self.counters.physics_errors += 1
+            if self.counters.physics_errors == 1:
+                log.error("vehicle %d: %s", self.sysid, exc)
+
+    def post_step(self, t_s: float) -> None:
+        """Send what is due at ``t_s`` (telemetry, queued parameters)."""
+        self.t_s = t_s
+        for _ in range(min(PARAMS_PER_TICK, len(self._param_queue))):
+            link, idx = self._param_queue.popleft()
+            self._send_param(link, self.params.names[idx])
+        for link in self.links:
+            due = self.streams[id(link)].due(t_s)
+            if not due:
+                continue
+            snap = self.snapshot()
+            for s in due:
+                values = s.defn.encode(snap)
+                if values is not None:
+                    self._emit(link, s.msgid, s.crc_extra, s.defn.name, values)
+
+    # --- telemetry ------------------------------------------------------------------------------
+    def snapshot(self) -> tm.Snapshot:
+        """This vehicle now, in MAVLink units (cached per vehicle time)."""
+        if self._snap_t == self.t_s:
+            return self._snap
+        s = self._snap
+        t = self.t_s
+        row = self.fleet.state[0].tolist()
+        s.t_s = t
+        s.boot_ms = int(t * 1000.0) & 0xFFFFFFFF
+        s.usec = int(t * 1e6)
+        s.unix_usec = int((self.start_unix_s + t) * 1e6)
+        s.north_m, s.east_m, s.down_m = row[X], row[X + 1], row[X + 2]
+        s.vn_m_s, s.ve_m_s, s.vd_m_s = row[VN], row[VN + 1], row[VN + 2]
+        s.roll_rad, s.pitch_rad, s.yaw_rad = row[PHI], row[THETA], row[PSI]
+        s.p_rad_s, s.q_rad_s, s.r_rad_s = row[9], row[10], row[11]
+        lat, lon, alt = ned_to_geodetic(s.north_m, s.east_m, s.down_m, self.home)
+        s.lat_e7, s.lon_e7, s.alt_amsl_m = round(lat * 1e7), round(lon * 1e7), alt
+        s.home_lat_e7 = round(self.home.lat_deg * 1e7)
+        s.home_lon_e7 = round(self.home.lon_deg * 1e7)
+        s.home_alt_m = self.home.alt_m
+        s.autopilot = self.flavour.autopilot
+        armed = self.armed
+        s.base_mode = 1 | (128 if armed else 0)
+        s.custom_mode = self.mode.custom_mode
+        s.system_status = (
+            MAV_STATE_CRITICAL
+            if self.failsafe
+            else (MAV_STATE_ACTIVE if armed else MAV_STATE_STANDBY)
+        )
+        s.landed_state = self._landed_state()
+        s.vtol_state = self.flavour.vtol_state
+        ready = self.position_valid
+        not_ready = tm.SENSORS_PRESENT & ~tm.SENSORS_NOT_READY
+        s.sensors_health = tm.SENSORS_PRESENT if ready else not_ready
+        s.gps_fix = 3 if ready else 1
+        s.satellites = 12 if ready else 3
+        self._battery(s)
+        omega = self.fleet.omega[0]
+        s.throttle_pct = min(100, int(100.0 * float(np.dot(omega, omega)) / self._omega_max_sq))
+        dropped = self.dropped_total()
+        received = max(1, self.counters.rx_frames + dropped)
+        s.errors_comm = dropped
+        s.drop_rate_comm = min(10000, int(10000 * dropped / received))
+        sp = self.setpoint
+        s.target = None if sp is None else (1, sp.type_mask, sp.echo_values())
+        self._snap_t = t
+        return s
+
+    def _landed_state(self) -> int:
+        if self.landed:
+            return LANDED_ON_GROUND
+        beh = self.behaviour
+        if beh == Behaviour.TAKEOFF and not self.behaviour_done:
+            return LANDED_TAKEOFF
+        if beh == Behaviour.LAND:
+            return LANDED_LANDING
+        return LANDED_IN_AIR
+
+    def battery_capacity_mah(self) -> float:
+        """Battery capacity (mAh) from the flavour's parameter."""
+        name = "BAT1_CAPACITY" if "BAT1_CAPACITY" in self.params else "BATT_CAPACITY"
+        return self.params.get(name)
+
+    def battery_cells(self) -> int:
+        """Cells in series (PX4 BAT1_N_CELLS; 4 for the ArduPilot flavour)."""
+        return int(self.params.get("BAT1_N_CELLS")) if "BAT1_N_CELLS" in self.params else 4
+
+    def _battery(self, s: tm.Snapshot) -> None:
+        """Battery from the rotors' energy: electrical = mechanical / efficiency; linear V(SoC)."""
+        eta = self.cfg.battery_efficiency
+        cells = self.battery_cells()
+        capacity_j = self.battery_capacity_mah() * 1e-3 * 3600.0 * NOMINAL_CELL_V * cells
+        used_j = float(self.fleet.energy_j[0]) / eta
+        power_w = float(self.fleet.power_w[0]) / eta
+        soc = max(0.0, 1.0 - used_j / capacity_j)
+        cfg = self.cfg
+        empty, full = cfg.battery_cell_empty_v, cfg.battery_cell_full_v
+        volts = cells * (empty + (full - empty) * soc)
+        s.batt_voltage_v = volts
+        s.batt_current_a = power_w / volts
+        s.batt_remaining_pct = round(100.0 * soc)
+        s.batt_consumed_mah = used_j / (NOMINAL_CELL_V * cells) / 3.6
+        s.batt_energy_j = used_j
+        s.batt_time_remaining_s = int(soc * capacity_j / power_w) if power_w > 1.0 else 0
+
+    def dropped_total(self) -> int:
+        """Frames this vehicle threw away: link-level parse drops plus its own rejections."""
+        c = self.counters
+        links = sum(link.parse.total_dropped() for link in self.links)
+        return links + c.rx_malformed + c.rx_signing_rejected
+
+    # --- sending --------------------------------------------------------------------------------
+    def _emit(self, link: Link, msgid: int, crc_extra: int, name: str, values: list) -> None:
+        payload = packer(name).pack(values)
+        seq = link.next_seq()
+        link.queue(frame_v2(msgid, crc_extra, payload, seq, self.sysid, self.compid, self.signing))
+        self.counters.tx_frames += 1
+
+    def send(self, link: Link, name: str, values: list) -> None:
+        """Queue message ``name`` with field ``values`` (declaration order) on ``link``."""
+        p = packer(name)
+        self._emit(link, p.msgid, p.crc_extra, name, values)
+
+    def _ack(self, link: Link, frame: Frame, command: int, result: int) -> None:
+        self.send(link, "COMMAND_ACK", [command, result, 0, 0, frame.sysid, frame.compid])
+
+    def _send_param(self, link: Link, name: str) -> None:
+        value, ptype = self.params.wire(name)
+        self.send(
+            link,
+            "PARAM_VALUE",
+            [name.encode(), value, ptype, len(self.params), self.params.index_of(name)],
+        )
+
+    def send_autopilot_version(self, link: Link) -> None:
+        """AUTOPILOT_VERSION with the flavour's honest capability bits."""
+        uid = 0x4644_4150_0000_0000 | self.sysid  # "FDAP" + system id
+        self.send(
+            link,
+            "AUTOPILOT_VERSION",
+            [
+                self.flavour.capabilities,
+                self.flavour.flight_sw_version,
+                0,
+                0,
+                0,
+                list(b"fcdapf\x00\x00"),
+                [0] * 8,
+                [0] * 8,
+                0,
+                0,
+                uid,
+                [0] * 18,
+            ],
+        )
+
+    def send_now(self, link: Link, name: str) -> bool:
+        """Send one instance of a streamable message now (REQUEST_MESSAGE); False if unknown."""
+        d = tm.STREAMS_BY_NAME.get(name)
+        if d is None:
+            return False
+        values = d.encode(self.snapshot())
+        if values is None:
+            return False
+        self.send(link, name, values)
+        return True
+
+    # --- receiving ------------------------------------------------------------------------------
+    def handle(self, frame: Frame, link: Link) -> None:
+        """Process one CRC-valid frame read on ``link`` (never raises on hostile content)."""
+        c = self.counters
+        c.rx_frames += 1
+        if frame.sysid == self.sysid and frame.compid == self.compid:
+            c.rx_not_for_us += 1  # our own echo
+            return
+        if self.signing is not None and not self.signing.accept(frame):
+            c.rx_signing_rejected += 1
+            return
+        link.note_sender(frame.src)
+        handler = self._handlers.get(frame.msgid)
+        if handler is None:
+            c.rx_unhandled += 1
+            return
+        try:
+            msg = decode_frame(frame)
+        except DecodeError:
+            c.rx_malformed += 1
+            return
+        handler(msg, frame, link)
+
+    def _for_me(self, target_system: int, target_component: int | None = None) -> bool:
+        if target_system not in (0, self.sysid):
+            return False
+        return target_component is None or target_component in (0, self.compid)
+
+    def _on_heartbeat(self, msg: Msg, frame: Frame, link: Link) -> None:
+        gcs_sysid = self.params.get("MAV_GCS_SYSID") if "MAV_GCS_SYSID" in self.params else None
+        if msg.type == MAV_TYPE_GCS and (gcs_sysid is None or frame.sysid == int(gcs_sysid)):
+            self.gcs_heartbeat_t = self.t_s
+            self.gcs_lost = False
+
+    def _on_command_long(self, msg: Msg, frame: Frame, link: Link) -> None:
+        if not self._for_me(msg.target_system, msg.target_component):
+            self.counters.rx_not_for_us += 1
+            return
+        p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+        self._command(msg.command, tuple(_f(x) for x in p), frame, link)
+
+    def _on_command_int(self, msg: Msg, frame: Frame, link: Link) -> None:
+        if not self._for_me(msg.target_system, msg.target_component):
+            self.counters.rx_not_for_us += 1
+            return
+        p = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
+        self._command(msg.command, tuple(_f(x) for x in p), frame, link)
+
+    def _command(self, command: int, p: tuple[float, ...], frame: Frame, link: Link) -> None:
+        self.counters.commands += 1
+        if command == CMD_COMPONENT_ARM_DISARM:
+            force = p[1] == FORCE_MAGIC
+            result = self.arm(force) if p[0] >= 0.5 else self.disarm(force)
+        elif command == CMD_DO_SET_MODE:
+            result = self.request_mode(self.flavour.mode_from_command(p[0], p[1], p[2]))
+        elif command == CMD_NAV_TAKEOFF:
+            result = self.flavour.takeoff(self, p[6])
+        elif command == CMD_NAV_LAND:
+            result = self.request_mode(self.flavour.mode_for(ModeKind.LAND))
+        elif command == CMD_NAV_RETURN_TO_LAUNCH:
+            result = self.request_mode(self.flavour.mode_for(ModeKind.RTL))
+        elif command == CMD_NAV_LOITER_UNLIM:
+            result = self.request_mode(self.flavour.mode_for(ModeKind.HOLD))
+        elif command == CMD_SET_MESSAGE_INTERVAL:
+            result = self._set_message_interval(link, _i(p[0], -1), p[1])
+        elif command == CMD_GET_MESSAGE_INTERVAL:
+            result = self._get_message_interval(link, _i(p[0], -1))
+        elif command == CMD_REQUEST_MESSAGE:
+            result = self._request_message(link, _i(p[0], -1), p[1])
+        elif command == CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            self.send_autopilot_version(link)
+            result = MAV_RESULT_ACCEPTED
+        else:
+            self.counters.commands_unsupported += 1
+            result = MAV_RESULT_UNSUPPORTED
+        self._ack(link, frame, command, result)
+
+    def _set_message_interval(self, link: Link, msgid: int, interval_us: float) -> int:
+        d = tm.STREAMS_BY_ID.get(msgid)
+        if d is None or d.name == "HEARTBEAT" or not math.isfinite(interval_us):
+            return MAV_RESULT_FAILED
+        table = self.streams[id(link)]
+        if interval_us < 0:
+            table.set_rate(d.name, 0.0)
+        elif interval_us == 0:
+            table.set_default(d.name)
+        else:
+            table.set_rate(d.name, 1e6 / max(interval_us, 1000.0), now_s=self.t_s)
+        return MAV_RESULT_ACCEPTED
+
+    def _get_message_interval(self, link: Link, msgid: int) -> int:
+        d = tm.STREAMS_BY_ID.get(msgid)
+        interval = 0 if d is None else self.streams[id(link)].interval_us(d.name)
+        self.send(link, "MESSAGE_INTERVAL", [max(0, msgid) & 0xFFFF, interval])
+        return MAV_RESULT_ACCEPTED
+
+    def _request_message(self, link: Link, msgid: int, p2: float) -> int:
+        if msgid == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            self.send_autopilot_version(link)
+            return MAV_RESULT_ACCEPTED
+        if msgid == mavlink.MAVLINK_MSG_ID_MESSAGE_INTERVAL:
+            return self._get_message_interval(link, _i(p2, -1))
+        d = tm.STREAMS_BY_ID.get(msgid)
+        if d is not None and self.send_now(link, d.name):
+            return MAV_RESULT_ACCEPTED
+        return self.flavour.unknown_request_result
+
+    def _on_set_mode(self, msg: Msg, frame: Frame, link: Link) -> None:
+        if not self._for_me(msg.target_system):
+            self.counters.rx_not_for_us += 1
+            return
+        result = self.request_mode(self.flavour.mode_from_set_mode(msg.base_mode, msg.custom_mode))
+        if self.flavour.set_mode_ack_command is not None:
+            self._ack(link, frame, self.flavour.set_mode_ack_command, result)
+
+    def _on_setpoint(self, msg: Msg, frame: Frame, link: Link) -> None:
+        if not self._for_me(msg.target_system, msg.target_component):
+            self.counters.rx_not_for_us += 1
+            return
+        self.flavour.on_setpoint(self, msg)
+
+    def _on_param_request_list(self, msg: Msg, frame: Frame, link: Link) -> None:
+        if not self._for_me(msg.target_system, msg.target_component):
+            self.counters.rx_not_for_us += 1
+            return
+        self._param_queue = deque(item for item in self._param_queue if item[0] is not link)
+        self._param_queue.extend((link, i) for i in range(len(self.params)))
+
+    def _on_param_request_read(self, msg: Msg, frame: Frame, link: Link) -> None:
+        if not self._for_me(msg.target_system, msg.target_component):
+            self.counters.rx_not_for_us += 1
+            return
+        name = _param_name(msg.param_id)
+        if msg.param_index >= 0:
+            if msg.param_index >= len(self.params):
+                self.counters.params_rejected += 1
+                return
+            name = self.params.names[msg.param_index]
+        if name not in self.params:
+            self.counters.params_rejected += 1
+            return
+        self._send_param(link, name)
+
+    def _on_param_set(self, msg: Msg, frame: Frame, link: Link) -> None:
+        if not self._for_me(msg.target_system, msg.target_component):
+            self.counters.rx_not_for_us += 1
+            return
+        name = _param_name(msg.param_id)
+        if name not in self.params:
+            self.counters.params_rejected += 1
+            return
+        try:
+            self.params.set_from_wire(name, float(msg.param_value), int(msg.param_type))
+        except ParamSetError as exc:
+            self.counters.params_rejected += 1
+            log.info("vehicle %d: PARAM_SET refused: %s", self.sysid, exc)
+        self._send_param(link, name)
+
+    def _on_timesync(self, msg: Msg, frame: Frame, link: Link) -> None:
+        if msg.tc1 == 0:
+            self.send(link, "TIMESYNC", [int(self.t_s * 1e9), msg.ts1])
+
+    def _on_ping(self, msg: Msg, frame: Frame, link: Link) -> None:
+        if msg.target_system == 0 and msg.target_component == 0:
+            self.send(link, "PING", [msg.time_usec, msg.seq, frame.sysid, frame.compid])
+
+    def _on_setup_signing(self, msg: Msg, frame: Frame, link: Link) -> None:
+        if not self._for_me(msg.target_system, msg.target_component):
+            self.counters.rx_not_for_us += 1
+            return
+        key = bytes(msg.secret_key)
+        if not any(key):
+            self.signing = None
+            log.info("vehicle %d: signing disabled by SETUP_SIGNING", self.sysid)
+            return
+        state = SigningState(key, self.flavour.allow_unsigned)
+        state.timestamp = max(state.timestamp, int(msg.initial_timestamp))
+        self.signing = state
+        log.info("vehicle %d: signing key installed by SETUP_SIGNING", self.sysid)
+
+    def _on_request_data_stream(self, msg: Msg, frame: Frame, link: Link) -> None:
+        if not self._for_me(msg.target_system, msg.target_component):
+            self.counters.rx_not_for_us += 1
+            return
+        names = tm.AP_DATA_STREAM_GROUPS.get(msg.req_stream_id)
+        if names is None:
+            return
+        hz = float(msg.req_message_rate) if msg.start_stop else 0.0
+        table = self.streams[id(link)]
+        for name in names:
+            table.set_rate(name, hz, now_s=self.t_s)
+
+    def _on_mission_request_list(self, msg: Msg, frame: Frame, link: Link) -> None:
+        if not self._for_me(msg.target_system, msg.target_component):
+            return
+        self.send(link, "MISSION_COUNT", [frame.sysid, frame.compid, 0, msg.mission_type])
+
+    def _on_mission_count(self, msg: Msg, frame: Frame, link: Link) -> None:
+        if not self._for_me(msg.target_system, msg.target_component):
+            return
+        # Missions are not emulated: refuse the upload as an autopilot without storage does.
+        self.send(link, "MISSION_ACK", [frame.sysid, frame.compid, 3, msg.mission_type])
+
+    def _on_mission_clear_all(self, msg: Msg, frame: Frame, link: Link) -> None:
+        if not self._for_me(msg.target_system, msg.target_component):
+            return
+        self.send(link, "MISSION_ACK", [frame.sysid, frame.compid, 0, msg.mission_type])
+
+
+def _param_name(raw: bytes | str) -> str:
+    """A PARAM_* param_id as text (16 chars, NUL-padded unless exactly 16 long)."""
+    if isinstance(raw, bytes):
+        raw = raw.split(b"\x00", 1)[0].decode("ascii", errors="replace")
+    return raw.split("\x00", 1)[0]
+
+
+__all__ = ["COMP_ID", "EmulatedVehicle", "VehicleCounters"]

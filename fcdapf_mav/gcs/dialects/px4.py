@@ -1,0 +1,45 @@
+"""PX4: OFFBOARD is main mode 6; takeoff is AUTO.TAKEOFF to MIS_TAKEOFF_ALT; Hold is AUTO.LOITER."""
+
+from __future__ import annotations
+
+import math
+
+from fcdapf_mav.gcs.dialects.base import ModeRequest, register
+from fcdapf_mav.gcs.telemetry import VehicleState, prearm_ok
+
+MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
+
+
+def px4_custom_mode(main: int, sub: int = 0) -> int:
+    """HEARTBEAT custom_mode of a PX4 main/sub mode."""
+    return (main << 16) | (sub << 24)
+
+
+class Px4Dialect:
+    """PX4 autopilot (HEARTBEAT autopilot 12)."""
+
+    name = "px4"
+    autopilot = 12
+    offboard = ModeRequest("OFFBOARD", MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6, 0, px4_custom_mode(6))
+    hold = ModeRequest(
+        "AUTO.LOITER", MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 3, px4_custom_mode(4, 3)
+    )
+    guided_before_arming = False
+    takeoff_altitude_param = "MIS_TAKEOFF_ALT"
+
+    def armable_reason(self, s: VehicleState) -> str:
+        if not s.has_position:
+            return "no local position estimate (LOCAL_POSITION_NED)"
+        if s.gps_fix_type < 3:
+            return f"GPS fix type {s.gps_fix_type} < 3 (3D fix)"
+        if not prearm_ok(s):
+            return "SYS_STATUS pre-arm check (0x10000000) not healthy"
+        return ""
+
+    def takeoff_params(self, alt_m: float, s: VehicleState) -> tuple[float, ...]:
+        # PX4's param7 is AMSL; NaN everywhere = "current position, MIS_TAKEOFF_ALT", as MAVSDK
+        nan = math.nan
+        return (nan, 0.0, 0.0, nan, nan, nan, nan)
+
+
+PX4 = register(Px4Dialect())

@@ -1,0 +1,119 @@
+"""Typed errors of the ground station: each says which vehicle, what happened, what to do."""
+
+from __future__ import annotations
+
+from typing import Any
+
+MAV_RESULT_NAMES = {
+    0: "ACCEPTED",
+    1: "TEMPORARILY_REJECTED",
+    2: "DENIED",
+    3: "UNSUPPORTED",
+    4: "FAILED",
+    5: "IN_PROGRESS",
+    6: "CANCELLED",
+    7: "COMMAND_LONG_ONLY",
+    8: "COMMAND_INT_ONLY",
+    9: "COMMAND_UNSUPPORTED_MAV_FRAME",
+}
+
+MAV_CMD_NAMES = {
+    16: "NAV_WAYPOINT",
+    21: "NAV_LAND",
+    22: "NAV_TAKEOFF",
+    176: "DO_SET_MODE",
+    400: "COMPONENT_ARM_DISARM",
+    511: "SET_MESSAGE_INTERVAL",
+    512: "REQUEST_MESSAGE",
+}
+
+
+class GcsError(RuntimeError):
+    """Base of every ground-station failure; ``vehicle`` names the vehicle ('' = fleet-wide)."""
+
+    def __init__(self, message: str, vehicle: str = "") -> None:
+        self.vehicle = vehicle
+        super().__init__(f"{vehicle}: {message}" if vehicle else message)
+
+
+class LinkError(GcsError):
+    """A link could not be opened, or was lost (no heartbeat within the timeout)."""
+
+
+class VehicleTimeout(GcsError):
+    """A vehicle did not reach a state in time (vehicle seconds)."""
+
+    def __init__(self, vehicle: str, waiting_for: str, timeout_s: float, last: str = "") -> None:
+        self.waiting_for = waiting_for
+        self.timeout_s = timeout_s
+        tail = f"; last seen: {last}" if last else ""
+        super().__init__(
+            f"timed out after {timeout_s:g} s (vehicle time) waiting for {waiting_for}{tail}",
+            vehicle,
+        )
+
+
+class CommandRefused(GcsError):
+    """The vehicle answered a command with a result other than ACCEPTED.
+
+    Attributes:
+        command: MAV_CMD id; ``result``: the vehicle's MAV_RESULT code; ``params``: the 7 params.
+    """
+
+    def __init__(
+        self,
+        vehicle: str,
+        command: int,
+        result: int,
+        params: tuple[float, ...] = (),
+        what: str = "",
+    ) -> None:
+        self.command = command
+        self.result = result
+        self.params = params
+        cname = MAV_CMD_NAMES.get(command, str(command))
+        rname = MAV_RESULT_NAMES.get(result, str(result))
+        doing = f"{what} " if what else ""
+        super().__init__(
+            f"{doing}refused: MAV_CMD_{cname} ({command}) answered MAV_RESULT_{rname} ({result})",
+            vehicle,
+        )
+
+
+class CommandTimeout(GcsError):
+    """A command was sent ``attempts`` times and never acknowledged."""
+
+    def __init__(self, vehicle: str, command: int, attempts: int, timeout_s: float) -> None:
+        self.command = command
+        self.attempts = attempts
+        cname = MAV_CMD_NAMES.get(command, str(command))
+        super().__init__(
+            f"MAV_CMD_{cname} ({command}) not acknowledged after {attempts} attempts "
+            f"of {timeout_s:g} s each; check the link and the vehicle's system id",
+            vehicle,
+        )
+
+
+class ModeNotEntered(GcsError):
+    """The heartbeat did not show the requested mode within the timeout."""
+
+    def __init__(self, vehicle: str, wanted: str, seen: str, timeout_s: float) -> None:
+        self.wanted = wanted
+        self.seen = seen
+        super().__init__(
+            f"mode {wanted} not shown by the heartbeat within {timeout_s:g} s (still {seen})",
+            vehicle,
+        )
+
+
+class UnsafeSetpoint(GcsError):
+    """A setpoint outside the geofence or inside a known obstacle was stopped at the link edge."""
+
+    def __init__(self, vehicle: str, pos: Any, reason: str) -> None:
+        self.pos = pos
+        self.reason = reason
+        super().__init__(f"setpoint {pos} not sent: {reason}", vehicle)
+
+
+class MissionAborted(GcsError):
+    """The run stopped before the end: the cause is chained; every vehicle was made safe."""

@@ -1,0 +1,434 @@
+"""Fly a mission: the ground station's one loop that owns (vehicle) time.
+
+Phases, every wait in vehicle time:
+
+1. **connect** - one link per vehicle (the built-in emulator's endpoints when the mission names no
+   connection), GCS heartbeat at 1 Hz, first vehicle heartbeat, telemetry rates;
+2. **prepare** (each vehicle in its own worker thread, so a slow one delays no other): wait until
+   armable, align its local frame to the map, arm, take off to the flight altitude, stream a hold
+   setpoint, OFFBOARD / GUIDED verified from the heartbeat;
+3. **plan** - telemetry -> planner -> setpoints for every vehicle at ``plan_hz``; the links stream
+   the latest setpoint at ``setpoint_hz`` on their own threads, so planning never stalls them;
+   stops when every vehicle is within the tolerance of its slot (then holds for ``hold_s``), on
+   ``formation_s``, on a failure or on an interrupt;
+4. **end** - land and disarm (or hold) every vehicle; on any failure or interrupt the failsafe
+   choice (land or hold) is applied to every vehicle that is still reachable;
+5. **record** - flush the ``.tlog``, export CSV, summary and plot into the run folder.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fcdapf_mav.gcs import scenario_adapter
+from fcdapf_mav.gcs.clock import Clock, ScaledClock, TelemetryClock, wait_until
+from fcdapf_mav.gcs.errors import GcsError, MissionAborted
+from fcdapf_mav.gcs.links.base import Setpoint, VehicleLink, make_link
+from fcdapf_mav.gcs.mission import Mission
+from fcdapf_mav.gcs.status import StatusBoard, VehicleRow
+from fcdapf_mav.logs.context import PLANNING_END_TEXT, PLANNING_START_TEXT
+from fcdapf_mav.logs.export import TLOG_NAME, ExportResult, write_outputs
+from fcdapf_mav.logs.frames import estimate_local_origin, geo_to_ned
+from fcdapf_mav.logs.tlog import TlogWriter, read_tlog
+from fcdapf_mav.logs.tracks import FRAME_ALIGN_SNAP_M, extract
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class RunResult:
+    """Outcome of :func:`run_mission`."""
+
+    ok: bool
+    run_dir: Path
+    reason: str = ""
+    error: BaseException | None = None
+    time_to_formation_s: float | None = None
+    min_separation_m: float = math.inf
+    export: ExportResult | None = None
+    setpoint_times_s: dict[str, list[float]] = field(default_factory=dict)
+    wall_s: float = 0.0
+
+
+def new_run_dir(base: Path) -> Path:
+    """``base/<YYYYmmdd-HHMMSS>[-k]``, created, unique."""
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    base.mkdir(parents=True, exist_ok=True)
+    for k in range(1000):
+        d = base / (stamp if k == 0 else f"{stamp}-{k}")
+        try:
+            d.mkdir()
+            return d
+        except FileExistsError:
+            continue
+    raise GcsError(f"cannot create a run folder under {base}")
+
+
+class Runner:
+    """One mission run. Construct, then :meth:`run`; :meth:`interrupt` from a signal handler."""
+
+    def __init__(
+        self,
+        mission: Mission,
+        speedup: float = 1.0,
+        run_dir: Path | None = None,
+        status: StatusBoard | None = None,
+        emulator_options: dict[str, Any] | None = None,
+        record_setpoint_times: bool = False,
+    ) -> None:
+        self.mission = mission
+        self.speedup = speedup
+        self.run_dir = run_dir
+        self.status = status or StatusBoard(quiet=True)
+        self.emulator_options = emulator_options or {}
+        self.record_setpoint_times = record_setpoint_times
+        self.links: list[VehicleLink] = []
+        self.clock: Clock = ScaledClock(speedup)
+        self.emulator: Any = None
+        self.tlog: TlogWriter | None = None
+        self._interrupt = threading.Event()
+        self.phase = "init"
+        self.min_separation_m = math.inf
+        self.time_to_formation_s: float | None = None
+
+    def interrupt(self) -> None:
+        """Ask for an orderly stop (Ctrl-C / SIGTERM): every vehicle holds, then lands."""
+        self._interrupt.set()
+        for link in self.links:
+            stop = getattr(link, "interrupt", None)
+            if stop is not None:
+                stop()
+
+    # ------------------------------------------------------------------ main
+    def run(self) -> RunResult:
+        """Fly the mission; never raises for vehicle trouble (see ``RunResult.error``)."""
+        wall0 = time.monotonic()
+        m = self.mission
+        self.run_dir = self.run_dir or new_run_dir(m.log_dir)
+        result = RunResult(ok=False, run_dir=self.run_dir)
+        planner = scenario_adapter.make_planner(m)
+        guard = scenario_adapter.make_guard(m)
+        try:
+            self._open(guard)
+            self._connect()
+            self._prepare(planner)
+            self._plan(planner)
+            self._finish(m.at_end)
+            result.ok = True
+        except BaseException as exc:
+            result.error = exc
+            result.reason = str(exc) or type(exc).__name__
+            if isinstance(exc, KeyboardInterrupt):
+                result.reason = "interrupted"
+            logger.error("run stopped: %s", result.reason)
+            self.status.event(f"STOP: {result.reason}; applying failsafe")
+            self._failsafe(m.failsafe.interrupt if self._interrupt.is_set() else m.failsafe.refusal)
+        finally:
+            for link in self.links:
+                if hasattr(link, "setpoint_times_s"):
+                    result.setpoint_times_s[link.config.name] = list(link.setpoint_times_s)
+            self._close()
+            result.time_to_formation_s = self.time_to_formation_s
+            result.min_separation_m = self.min_separation_m
+            try:
+                result.export = self.export()
+            except Exception as exc:  # an export problem must not hide the flight's outcome
+                logger.exception("export failed")
+                if result.ok:
+                    result.ok, result.reason, result.error = False, f"export failed: {exc}", exc
+            result.wall_s = time.monotonic() - wall0
+        return result
+
+    def export(self) -> ExportResult:
+        """Rebuild CSV, summary and plot from this run's ``.tlog``."""
+        assert self.run_dir is not None
+        ctx = self.mission.export_context()
+        rec = extract(read_tlog(self.run_dir / TLOG_NAME), ctx)
+        return write_outputs(rec, ctx, self.run_dir, source=TLOG_NAME)
+
+    # ------------------------------------------------------------------ phases
+    def _open(self, guard: Any) -> None:
+        m = self.mission
+        self.phase = "connect"
+        assert self.run_dir is not None
+        conns: list[tuple[str, int | None]]
+        if m.uses_emulator:
+            from fcdapf_mav.gcs import emulator_adapter
+
+            self.emulator = emulator_adapter.start(m, self.speedup, **self.emulator_options)
+            conns = list(zip(self.emulator.connections, self.emulator.sysids, strict=True))
+            self.clock = self.emulator.clock
+        else:
+            conns = [(v.connection.pymavlink, v.sysid) for v in m.vehicles]  # type: ignore[union-attr]
+            self.clock = TelemetryClock(self.speedup)
+        self.tlog = TlogWriter(self.run_dir / TLOG_NAME).open()
+        for i, (conn, sysid) in enumerate(conns):
+            backend = m.vehicles[i].link
+            if backend == "mavsdk" and m.uses_emulator:
+                from fcdapf_mav.gcs import emulator_adapter
+
+                conn = emulator_adapter.mavsdk_connection(self.emulator, i)
+            link = make_link(backend, m.link_config(i, conn, sysid), self.clock, self.tlog, guard)
+            if self.record_setpoint_times and hasattr(link, "record_setpoint_times"):
+                link.record_setpoint_times = True
+            self.links.append(link)
+        for link in self.links:
+            link.start()
+        self.status.event(
+            f"connecting to {len(self.links)} vehicles "
+            f"({'built-in emulator' if m.uses_emulator else 'external'})"
+        )
+
+    def _parallel(self, what: str, fn: Any) -> None:
+        """Run ``fn(i, link)`` for every vehicle in its own thread; raise the first failure."""
+        errors: list[BaseException] = []
+        with ThreadPoolExecutor(max_workers=len(self.links), thread_name_prefix=what) as pool:
+            futs = [pool.submit(fn, i, link) for i, link in enumerate(self.links)]
+            for f in futs:
+                exc = f.exception()
+                if exc is not None:
+                    errors.append(exc)
+        if self._interrupt.is_set():
+            raise MissionAborted("interrupted (Ctrl-C / SIGTERM)")
+        if errors:
+            first = errors[0]
+            if len(errors) > 1:
+                logger.error("also: %s", "; ".join(str(e) for e in errors[1:]))
+            raise first
+
+    def _connect(self) -> None:
+        to = self.mission.timeouts
+
+        def one(i: int, link: VehicleLink) -> None:
+            s = link.wait_heartbeat(to.heartbeat_s)
+            self.status.event(
+                f"{link.config.name}: heartbeat from system {s.sysid} "
+                f"({s.mode}); requesting telemetry"
+            )
+            link.request_telemetry()
+
+        self._parallel("connect", one)
+
+    def _align(self, i: int, link: VehicleLink) -> None:
+        """Set the link's map offset from GLOBAL/LOCAL position when the mission has a home."""
+        home = self.mission.home
+        if home is None or self.mission.uses_emulator:
+            return
+        s = link.state()
+        if not (math.isfinite(s.lat_deg) and s.has_position):
+            return
+        off = estimate_local_origin(
+            home,
+            np.array([s.lat_deg]),
+            np.array([s.lon_deg]),
+            (s.pos_ned_m[:2] - np.array(link.frame_offset_ne_m))[None],
+        )
+        if np.all(np.abs(off) < FRAME_ALIGN_SNAP_M):
+            off = np.zeros(2)
+        link.frame_offset_ne_m = (float(off[0]), float(off[1]))
+        logger.info("%s: local origin at N%.2f E%.2f m of the map", link.config.name, *off)
+
+    def _prepare(self, planner: Any) -> None:
+        self.phase = "prepare"
+        to = self.mission.timeouts
+        alt = planner.altitude_m
+
+        def one(i: int, link: VehicleLink) -> None:
+            name = link.config.name
+            link.wait_armable(to.armable_s)
+            self._align(i, link)
+            self.status.event(f"{name}: armable; arming")
+            link.arm()
+            self.status.event(f"{name}: armed; taking off to {alt:g} m")
+            link.takeoff(alt, to.takeoff_s)
+            p = link.state().pos_ned_m.copy()
+            p[2] = -alt
+            link.start_offboard(p, to.mode_s)
+            self.status.event(f"{name}: {link.state().mode}, holding at N{p[0]:.1f} E{p[1]:.1f}")
+
+        self._parallel("prepare", one)
+
+    def _states(self) -> list[Any]:
+        return [link.state() for link in self.links]
+
+    def _check_fleet(self, states: list[Any], offboard_modes: set[str]) -> None:
+        for s in states:
+            if s.heartbeats and not s.link_ok:
+                raise MissionAborted(
+                    f"link lost (no heartbeat for > {self.mission.timeouts.link_loss_s:g} s)",
+                    s.name,
+                )
+            if s.mode not in offboard_modes:
+                raise MissionAborted(
+                    f"left the offboard mode: now {s.mode} (vehicle failsafe?)", s.name
+                )
+
+    def _plan(self, planner: Any) -> None:
+        m = self.mission
+        self.phase = "plan"
+        for link in self.links:
+            link.send_text(PLANNING_START_TEXT)
+        t0 = self.clock.now_s()
+        period = 1.0 / m.rates.plan_hz
+        next_t = t0
+        reached_at: float | None = None
+        window_start: float | None = None
+        offboard_modes = {
+            link.dialect.offboard.name
+            for link in self.links
+            if getattr(link, "dialect", None) is not None
+        } or {"OFFBOARD"}
+        slots = planner.slots_ne_m
+        alt = planner.altitude_m
+        while True:
+            if self._interrupt.is_set():
+                raise MissionAborted("interrupted (Ctrl-C / SIGTERM)")
+            now = self.clock.now_s()
+            if now < next_t:
+                # nothing to wait on but time: the interrupt event is the only early wake-up
+                wait_until(self.clock, self._interrupt.is_set, next_t - now)
+                continue
+            next_t = max(next_t + period, now)
+            states = self._states()
+            self._check_fleet(states, offboard_modes)
+            pos = np.array([s.pos_ned_m for s in states])
+            vel = np.array([s.vel_ned_m_s for s in states])
+            self._track_separation(pos)
+            traffic = self._traffic()
+            sp, vff, yaw = planner.step(now - t0, pos[:, :2], vel[:, :2], traffic)
+            for i, link in enumerate(self.links):
+                target = np.array([sp[i, 0], sp[i, 1], -alt])
+                why = link.set_setpoint(
+                    Setpoint(target, np.array([vff[i, 0], vff[i, 1], 0.0]), float(yaw[i]))
+                )
+                if why:
+                    logger.warning(
+                        "%s: planner setpoint refused at the link edge: %s", link.config.name, why
+                    )
+            dist = np.hypot(pos[:, 0] - slots[:, 0], pos[:, 1] - slots[:, 1])
+            inside = int((dist <= m.tolerance_m).sum())
+            self.status.update(
+                self.phase,
+                now - t0,
+                [VehicleRow(s, float(d)) for s, d in zip(states, dist, strict=True)],
+                inside,
+            )
+            speed = np.hypot(vel[:, 0], vel[:, 1])
+            settled = inside == len(self.links) and bool(np.all(speed < m.settle_speed_m_s))
+            # the offline simulator's criterion: in tolerance and settled, for dwell_s
+            if not settled:
+                window_start = None
+            elif window_start is None:
+                window_start = now
+            if (
+                reached_at is None
+                and window_start is not None
+                and (now - window_start >= m.dwell_s)
+            ):
+                reached_at = now
+                self.time_to_formation_s = window_start - t0
+                self.status.event(
+                    f"formation reached after {window_start - t0:.1f} s; holding {m.hold_s:g} s"
+                )
+                self.phase = "hold formation"
+            if reached_at is not None and now - reached_at >= m.hold_s:
+                break
+            if now - t0 > m.timeouts.formation_s:
+                raise MissionAborted(
+                    f"formation not reached within {m.timeouts.formation_s:g} s; in formation "
+                    f"{inside}/{len(self.links)}, distances {np.round(dist, 1).tolist()} m"
+                )
+        for link in self.links:
+            link.send_text(PLANNING_END_TEXT)
+
+    def _traffic(self) -> dict[int, np.ndarray]:
+        """Moving obstacles heard as ADSB_VEHICLE: ICAO -> map NED position (3,) (m)."""
+        home = self.mission.home or getattr(self.emulator, "home", None)
+        if home is None:
+            return {}
+        seen: dict[int, tuple[float, float, float, float]] = {}
+        for link in self.links:
+            for icao, rec in link.traffic().items():
+                if icao not in seen or rec[0] > seen[icao][0]:
+                    seen[icao] = rec
+        return {icao: geo_to_ned(home, lat, lon, alt) for icao, (_, lat, lon, alt) in seen.items()}
+
+    def _track_separation(self, pos: np.ndarray) -> None:
+        n = pos.shape[0]
+        if n < 2 or not np.all(np.isfinite(pos)):
+            return
+        d = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=-1)
+        d[np.arange(n), np.arange(n)] = np.inf
+        self.min_separation_m = min(self.min_separation_m, float(d.min()))
+
+    def _finish(self, how: str) -> None:
+        self.phase = "land" if how == "land" else "hold"
+        to = self.mission.timeouts
+
+        def one(i: int, link: VehicleLink) -> None:
+            if how == "hold":
+                link.hold()
+            else:
+                link.land(to.land_s)
+            done = "landed and disarmed" if how == "land" else "holding"
+            self.status.event(f"{link.config.name}: {done}")
+
+        self._parallel(self.phase, one)
+
+    def _failsafe(self, how: str) -> None:
+        """Make every reachable vehicle safe; collect but do not raise errors."""
+        self._interrupt.clear()
+        for link in self.links:
+            clear = getattr(link, "clear_interrupt", None)
+            if clear is not None:
+                clear()
+        to = self.mission.timeouts
+
+        def one(i: int, link: VehicleLink) -> None:
+            s = link.state()
+            name = link.config.name
+            if not s.heartbeats or not s.link_ok:
+                return
+            try:
+                if not s.armed:
+                    return
+                if how == "hold":
+                    link.hold()
+                    self.status.event(f"{name}: holding (failsafe)")
+                    return
+                link.land(to.land_s)
+                self.status.event(f"{name}: landed (failsafe)")
+            except GcsError as exc:
+                logger.error("%s: failsafe %s failed: %s", name, how, exc)
+
+        with ThreadPoolExecutor(max_workers=max(len(self.links), 1)) as pool:
+            list(pool.map(lambda a: one(*a), enumerate(self.links)))
+
+    def _close(self) -> None:
+        for link in self.links:
+            try:
+                link.stop()
+            except Exception:
+                logger.exception("%s: stopping the link", link.config.name)
+        if self.emulator is not None:
+            try:
+                self.emulator.stop()
+            except Exception:
+                logger.exception("stopping the emulator")
+        if self.tlog is not None:
+            self.tlog.close()
+
+
+def run_mission(mission: Mission, **kwargs: Any) -> RunResult:
+    """Convenience: ``Runner(mission, **kwargs).run()``."""
+    return Runner(mission, **kwargs).run()

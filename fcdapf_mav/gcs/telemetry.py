@@ -1,0 +1,173 @@
+"""What the ground station knows about one vehicle, and the decoding of MAVLink into it (edge).
+
+Positions are map-frame NED metres: the link subtracts nothing; the runner's frame alignment
+(``frame_offset_ne_m``) is applied by the link when it decodes LOCAL_POSITION_NED.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from fcdapf_mav.logs.mavmodes import is_armed, mode_name
+
+# SYS_STATUS sensor bits (MAV_SYS_STATUS_SENSOR)
+SENSOR_GPS = 0x20
+SENSOR_PREARM_CHECK = 0x10000000
+# EKF_STATUS_REPORT flags (ArduPilot EKF_STATUS_FLAGS) needed before arming in GUIDED
+EKF_ATTITUDE = 1
+EKF_VELOCITY_HORIZ = 2
+EKF_POS_HORIZ_ABS = 16
+EKF_POS_VERT_ABS = 32
+EKF_CONST_POS_MODE = 128
+EKF_UNINITIALIZED = 1024
+EKF_REQUIRED = EKF_ATTITUDE | EKF_VELOCITY_HORIZ | EKF_POS_HORIZ_ABS | EKF_POS_VERT_ABS
+
+LANDED_UNDEFINED, LANDED_ON_GROUND, LANDED_IN_AIR, LANDED_TAKEOFF, LANDED_LANDING = range(5)
+
+
+@dataclass(frozen=True)
+class VehicleState:
+    """Snapshot of one vehicle; times are ground-station vehicle time (s); NaN = not yet known."""
+
+    name: str
+    sysid: int = 0
+    autopilot: int = -1
+    mav_type: int = -1
+    base_mode: int = 0
+    custom_mode: int = 0
+    system_status: int = 0
+    heartbeat_t_s: float = math.nan
+    heartbeats: int = 0
+    pos_ned_m: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    vel_ned_m_s: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    local_t_s: float = math.nan
+    att_rad: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    lat_deg: float = math.nan
+    lon_deg: float = math.nan
+    alt_amsl_m: float = math.nan
+    rel_alt_m: float = math.nan
+    global_t_s: float = math.nan
+    gps_fix_type: int = -1
+    sensors_present: int = 0
+    sensors_enabled: int = 0
+    sensors_health: int = 0
+    sys_status_seen: bool = False
+    ekf_flags: int = -1
+    landed_state: int = LANDED_UNDEFINED
+    battery_remaining_pct: int = -1
+    energy_j: float = math.nan
+    packets: int = 0
+    lost: int = 0
+    link_ok: bool = False
+    last_text: str = ""
+
+    @property
+    def armed(self) -> bool:
+        """Armed flag of the last heartbeat."""
+        return is_armed(self.base_mode)
+
+    @property
+    def mode(self) -> str:
+        """Mode name from the last heartbeat ('' before any)."""
+        return (
+            ""
+            if self.heartbeats == 0
+            else mode_name(self.autopilot, self.base_mode, self.custom_mode)
+        )
+
+    @property
+    def has_position(self) -> bool:
+        """True once a LOCAL_POSITION_NED has arrived."""
+        return bool(np.all(np.isfinite(self.pos_ned_m)))
+
+    @property
+    def link_quality(self) -> float:
+        """Fraction of packets received (sequence numbers), 1.0 = no loss."""
+        total = self.packets + self.lost
+        return self.packets / total if total else 0.0
+
+    def with_(self, **changes: object) -> VehicleState:
+        """A copy with ``changes`` applied."""
+        return replace(self, **changes)
+
+    def describe(self) -> str:
+        """One-line description for error messages and logs."""
+        p = self.pos_ned_m
+        pos = "?" if not self.has_position else f"N{p[0]:.1f} E{p[1]:.1f} alt {-p[2]:.1f} m"
+        return (
+            f"mode {self.mode or '?'}, {'armed' if self.armed else 'disarmed'}, {pos}, "
+            f"gps fix {self.gps_fix_type}, health 0x{self.sensors_health:08x}"
+        )
+
+
+def decode_into(
+    s: VehicleState, msg: object, t_s: float, frame_offset_ne_m: tuple[float, float]
+) -> VehicleState | None:
+    """Fold one message from the vehicle into its state; None if the message is irrelevant."""
+    mtype = msg.get_type()
+    if mtype == "HEARTBEAT":
+        if msg.get_srcComponent() != 1 or msg.type == 6:
+            return None
+        return s.with_(
+            autopilot=msg.autopilot,
+            mav_type=msg.type,
+            base_mode=msg.base_mode,
+            custom_mode=msg.custom_mode,
+            system_status=msg.system_status,
+            heartbeat_t_s=t_s,
+            heartbeats=s.heartbeats + 1,
+            link_ok=True,
+        )
+    if mtype == "LOCAL_POSITION_NED":
+        pos = np.array([msg.x + frame_offset_ne_m[0], msg.y + frame_offset_ne_m[1], msg.z])
+        return s.with_(pos_ned_m=pos, vel_ned_m_s=np.array([msg.vx, msg.vy, msg.vz]), local_t_s=t_s)
+    if mtype == "ATTITUDE":
+        return s.with_(att_rad=np.array([msg.roll, msg.pitch, msg.yaw]))
+    if mtype == "GLOBAL_POSITION_INT":
+        return s.with_(
+            lat_deg=msg.lat * 1e-7,
+            lon_deg=msg.lon * 1e-7,
+            alt_amsl_m=msg.alt * 1e-3,
+            rel_alt_m=msg.relative_alt * 1e-3,
+            global_t_s=t_s,
+        )
+    if mtype == "GPS_RAW_INT":
+        return s.with_(gps_fix_type=msg.fix_type)
+    if mtype == "SYS_STATUS":
+        return s.with_(
+            sensors_present=msg.onboard_control_sensors_present,
+            sensors_enabled=msg.onboard_control_sensors_enabled,
+            sensors_health=msg.onboard_control_sensors_health,
+            sys_status_seen=True,
+        )
+    if mtype == "EKF_STATUS_REPORT":
+        return s.with_(ekf_flags=msg.flags)
+    if mtype == "EXTENDED_SYS_STATE":
+        return s.with_(landed_state=msg.landed_state)
+    if mtype == "BATTERY_STATUS":
+        e = msg.energy_consumed * 100.0 if msg.energy_consumed not in (-1,) else math.nan
+        return s.with_(battery_remaining_pct=msg.battery_remaining, energy_j=e)
+    if mtype == "STATUSTEXT":
+        return s.with_(last_text=str(msg.text).rstrip("\x00"))
+    return None
+
+
+def prearm_ok(s: VehicleState) -> bool:
+    """SYS_STATUS pre-arm check bit healthy (vehicles not reporting the bit count as passing)."""
+    if not s.sys_status_seen:
+        return False
+    if not s.sensors_present & SENSOR_PREARM_CHECK:
+        return True
+    return bool(s.sensors_health & SENSOR_PREARM_CHECK)
+
+
+def ekf_ok(s: VehicleState) -> bool:
+    """ArduPilot EKF_STATUS_REPORT: attitude, horizontal velocity and absolute position good."""
+    return (
+        s.ekf_flags >= 0
+        and s.ekf_flags & EKF_REQUIRED == EKF_REQUIRED
+        and not s.ekf_flags & (EKF_CONST_POS_MODE | EKF_UNINITIALIZED)
+    )

@@ -1,0 +1,87 @@
+"""``fcdapf-log``: rebuild CSVs, summary and trajectory plot from any ``.tlog``.
+
+Usage::
+
+    fcdapf-log export RUN_DIR_OR_TLOG [--mission MISSION.yaml] [--out DIR] [--no-plot]
+
+Exit codes: 0 done, 2 bad input (missing file, invalid mission), 1 unexpected failure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from collections.abc import Sequence
+
+from fcdapf_mav.logs.export import export_tlog
+from fcdapf_mav.logs.tlog import TlogError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser (also used by ``fcdapf-gcs export``)."""
+    p = argparse.ArgumentParser(prog="fcdapf-log", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True)
+    e = sub.add_parser("export", help="rebuild CSV, summary.json and trajectory.png from a .tlog")
+    add_export_arguments(e)
+    return p
+
+
+def add_export_arguments(e: argparse.ArgumentParser) -> None:
+    """Arguments of the export command."""
+    e.add_argument("path", help="run folder (holding mav.tlog) or a .tlog file")
+    e.add_argument("--mission", help="mission YAML: vehicle names, slots, map, obstacles")
+    e.add_argument("--out", help="output folder (default: the tlog's folder)")
+    e.add_argument("--no-plot", action="store_true", help="skip trajectory.png")
+    e.add_argument("-v", "--verbose", action="store_true")
+
+
+def run_export(args: argparse.Namespace) -> int:
+    """Execute ``export`` from parsed arguments; returns the exit code."""
+    ctx = None
+    if args.mission:
+        from fcdapf_mav.gcs.mission import MissionError, load_mission
+
+        try:
+            ctx = load_mission(args.mission).export_context()
+        except MissionError as exc:
+            print(f"fcdapf-log: invalid mission: {exc}", file=sys.stderr)
+            return 2
+    try:
+        res = export_tlog(args.path, args.out, ctx, plot=not args.no_plot)
+    except (TlogError, ValueError) as exc:
+        print(f"fcdapf-log: {exc}", file=sys.stderr)
+        return 2
+    f = res.summary["formation"]
+    sep = res.summary["separation"]
+    print(
+        f"wrote {len(res.csv_paths)} CSV, {res.summary_path}"
+        + (f", {res.plot_path}" if res.plot_path else "")
+    )
+    print(
+        json.dumps(
+            {
+                "time_to_formation_s": f["time_to_formation_s"],
+                "min_separation_m": sep["min_m"],
+                "vehicles": list(res.summary["vehicles"]),
+            }
+        )
+    )
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Console entry point."""
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.WARNING,
+        format="%(levelname)s %(name)s: %(message)s",
+    )
+    if args.command == "export":
+        return run_export(args)
+    return 2  # pragma: no cover - argparse rejects unknown commands
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,647 @@
+"""The planner contract and the pipeline shared by the grid algorithms.
+
+Contract (:class:`PlanningAlgorithm`): ``tick(t_s, pos_ne_m (N, 2), vel_ne_m_s (N, 2),
+moving_ne_m (Mm, 2) | None) -> PlanOutput``. The caller owns time; the planner keeps only the small
+per-vehicle state of its method (commanded heading, progress tracker, escape mode).
+
+Pipeline of one tick (vectorised over vehicles; cost independent of the map size):
+
+1. *Sensing*: each vehicle adds the static obstacles within its sensor range to its known map
+   (``grid.KnownMaps``) and sees the moving obstacles within range.
+2. *Cell decomposition*: the 3 x 3 cells around the vehicle's cell are evaluated with the method's
+   potential (:meth:`GridPotentialPlanner.window_potential`); occupied, off-map and moving-obstacle
+   cells are impassable (for ``corridor_horizon_s > 0`` also the cells a moving obstacle will sweep
+   over that horizon). Go-to-goal picks the smallest value (paper sec. II.C, "searching for the
+   smallest value of the grid"); if the vehicle's own cell is the smallest (ties included) it holds
+   there; if every cell is impassable it heads for the nearest free cell.
+3. *Method hook* (:meth:`GridPotentialPlanner.adjust_targets`): e.g. FCDAPF's escape from a local
+   minimum.
+4. *Fuzzy navigation* (``fuzzy.py``): distance to goal, clearance and heading error to the chosen
+   cell give the speed (the paper's reference grid spacing) and the heading correction. The speed is
+   also capped at ``sqrt(2 a d)`` (``brake_accel_m_s2``, ``d`` = clearance less one period of
+   flight, or distance to goal) so the vehicle can always stop before an obstacle.
+5. *Setpoint*: next position = position + speed * period along the commanded heading, velocity
+   feed-forward = speed along it, yaw = that heading. If the smoothed heading would put the setpoint
+   in a blocked cell, the heading snaps to the chosen cell's direction (and if the vehicle has
+   drifted into a mixed cell so that even that step stays blocked, the setpoint is the chosen cell's
+   centre). Within ``capture_radius_m`` of its goal the vehicle is sent to the goal itself.
+6. *Safety* (``safety.py``): the final check that no setpoint is off the map, in a known occupied
+   cell or inside a moving obstacle.
+
+Adding a method: subclass :class:`GridPotentialPlanner`, set ``name``, implement
+``window_potential`` (and optionally ``adjust_targets`` / ``on_known_map_changed``), and decorate
+the class with ``@register`` (see ``registry.py``); ``fcd.py`` is the smallest example.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from enum import IntEnum
+from typing import ClassVar, Protocol, runtime_checkable
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from fcdapf_mav.planner.errors import PlannerInputError
+from fcdapf_mav.planner.fuzzy import FuzzySurface, default_surface
+from fcdapf_mav.planner.geometry import bearing, segment_distance, unit_from_bearing, wrap_angle
+from fcdapf_mav.planner.grid import KnownMaps, World
+from fcdapf_mav.planner.potential import PotentialParams, attraction, repulsion
+from fcdapf_mav.planner.safety import enforce_safe_setpoints, is_safe
+
+# The 3 x 3 window: index k = 0..7 is the neighbour at bearing k * 45 deg (N, NE, E, SE, S, SW, W,
+# NW), index 8 is the vehicle's own cell. Offsets are (d_north, d_east) in cells.
+WINDOW_OFFSETS = np.array(
+    [[1, 0], [1, 1], [0, 1], [-1, 1], [-1, 0], [-1, -1], [0, -1], [1, -1], [0, 0]], dtype=np.intp
+)
+CENTRE = 8
+_PROBE_M = 0.5
+"""Length of the probe step that decides whether a move approaches an obstacle (m)."""
+_TIE_M = 1e-6
+"""A neighbour must be lower than the vehicle's own cell by this much attraction (m) to be taken."""
+KDTREE_MIN_VEHICLES = 65
+"""From this fleet size on, neighbours are found with a k-d tree instead of a distance matrix."""
+
+
+class VehicleStatus(IntEnum):
+    """What the planner is doing with one vehicle this tick."""
+
+    EN_ROUTE = 0
+    """Descending the potential map toward the goal."""
+    AT_GOAL = 1
+    """Within the capture radius: the setpoint is the goal itself."""
+    LOCAL_MINIMUM = 2
+    """No neighbouring cell is lower than the vehicle's own: holding at the cell centre."""
+    ESCAPING = 3
+    """FCDAPF escape from a local minimum is active (wall following, ``fcdapf.py``)."""
+
+
+@dataclass(frozen=True)
+class PlannerParams:
+    """Parameters shared by the grid algorithms (units in every name or field doc)."""
+
+    potential: PotentialParams = field(default_factory=PotentialParams)
+    cruise_speed_m_s: float = 5.0
+    """Speed commanded when the fuzzy speed fraction is 1 (m/s)."""
+    planner_period_s: float = 0.1
+    """Nominal time between ticks (s); the setpoint is one period of flight ahead."""
+    capture_radius_m: float = 1.5
+    """Within this distance of its goal a vehicle is sent to the goal directly (m)."""
+    min_separation_m: float = 2.0
+    """Desired minimum distance between vehicle centres (m): clearance reference of the fuzzy input
+    and radius around other vehicles treated as a wall while escaping."""
+    max_neighbours: int = 8
+    """Each vehicle is repelled by at most this many nearest other vehicles (bounds the cost)."""
+    neighbour_radius_m: float = math.inf
+    """Vehicles farther than this do not repel (m); ``inf`` = the paper's sum over all."""
+    moving_capture_margin_m: float = 3.0
+    """A goal closer than this to a visible inflated moving obstacle is not captured (m)."""
+    brake_accel_m_s2: float = 1.5
+    """Deceleration the planner assumes (m/s^2), half the vehicles' 3 m/s^2 to absorb tracking lag:
+    the speed is capped at ``sqrt(2 a d)`` with ``d`` the smaller of the distance to goal and the
+    clearance minus one period of flight at the current speed, so the vehicle can stop in time."""
+    yaw_hold_speed_m_s: float = 0.5
+    """Below this commanded speed the yaw setpoint is held (m/s)."""
+    no_progress_window_s: float = 4.0
+    """FCDAPF: no progress if the distance to goal has not dropped by ``no_progress_min_m`` in this
+    long (s)."""
+    no_progress_min_m: float = 0.5
+    """FCDAPF: minimum improvement that counts as progress (m)."""
+    wall_leave_margin_m: float = 2.0
+    """FCDAPF: wall following ends once the vehicle is this much closer to its goal than it has ever
+    been before the escape started (m)."""
+    escape_speed_m_s: float = 1.5
+    """FCDAPF: speed limit while following a wall, low enough never to skip a cell (m/s)."""
+    wall_max_duration_s: float = 90.0
+    """FCDAPF: after this long following one wall, the escape switches hand (s)."""
+
+    def __post_init__(self) -> None:
+        positive = (
+            "cruise_speed_m_s",
+            "planner_period_s",
+            "capture_radius_m",
+            "no_progress_window_s",
+            "wall_max_duration_s",
+            "brake_accel_m_s2",
+            "escape_speed_m_s",
+        )
+        for name in positive:
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise PlannerInputError(f"PlannerParams.{name}", value, "a finite number > 0")
+        for name in (
+            "min_separation_m",
+            "moving_capture_margin_m",
+            "yaw_hold_speed_m_s",
+            "no_progress_min_m",
+            "wall_leave_margin_m",
+        ):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise PlannerInputError(f"PlannerParams.{name}", value, "a finite number >= 0")
+        if not (isinstance(self.max_neighbours, int) and self.max_neighbours >= 0):
+            raise PlannerInputError(
+                "PlannerParams.max_neighbours", self.max_neighbours, "an int >= 0"
+            )
+        if not (self.neighbour_radius_m > 0.0):
+            raise PlannerInputError(
+                "PlannerParams.neighbour_radius_m", self.neighbour_radius_m, "> 0 (inf allowed)"
+            )
+
+
+@dataclass(frozen=True, eq=False)
+class PlanOutput:
+    """One tick's commands for N vehicles (local NED)."""
+
+    t_s: float
+    """Time of the tick (s, the caller's clock)."""
+    setpoint_ned_m: np.ndarray
+    """(N, 3) next position setpoint (m); down = -altitude."""
+    vel_ff_ned_m_s: np.ndarray
+    """(N, 3) velocity feed-forward (m/s), horizontal."""
+    yaw_rad: np.ndarray
+    """(N,) yaw setpoint (rad, clockwise from north)."""
+    status: np.ndarray
+    """(N,) int8 :class:`VehicleStatus` values."""
+    overridden: np.ndarray
+    """(N,) bool: the final safety check replaced the method's setpoint."""
+    goal_ne_m: np.ndarray
+    """(N, 2) goal (formation slot) of each vehicle (m)."""
+
+
+@runtime_checkable
+class PlanningAlgorithm(Protocol):
+    """What the ground station and the offline simulator need from a planner."""
+
+    name: ClassVar[str]
+    world: World
+    goals_ne_m: np.ndarray
+
+    def set_goals(self, goals_ne_m: np.ndarray) -> None:
+        """Replace the goals ``(N, 2)`` (m)."""
+
+    def tick(
+        self,
+        t_s: float,
+        pos_ne_m: np.ndarray,
+        vel_ne_m_s: np.ndarray,
+        moving_ne_m: np.ndarray | None = None,
+    ) -> PlanOutput:
+        """Plan one tick from positions ``(N, 2)`` (m), velocities ``(N, 2)`` (m/s) and the observed
+        moving-obstacle positions ``(Mm, 2)`` (m, in ``world.moving`` order; a NaN row = that
+        obstacle is not observed now, ``None`` = none is). Moving-obstacle velocities are estimated
+        from consecutive ticks. ``t_s`` is the caller's clock (s)."""
+
+
+@dataclass(eq=False)
+class TickContext:
+    """Arrays computed once per tick and shared by the hooks (shapes with N vehicles, K = 9
+    cells)."""
+
+    t_s: float
+    pos: np.ndarray
+    """(N, 2) positions (m)."""
+    vel: np.ndarray
+    """(N, 2) velocities (m/s)."""
+    cell: np.ndarray
+    """(N, 2) cell of each vehicle (clipped into the map)."""
+    cells: np.ndarray
+    """(N, K, 2) window cells."""
+    centres: np.ndarray
+    """(N, K, 2) window cell centres (m)."""
+    blocked: np.ndarray
+    """(N, K) bool: off-map, known occupied or inside a visible inflated moving obstacle."""
+    moving_ne_m: np.ndarray
+    """(Mm, 2) observed moving obstacle positions (m)."""
+    moving_visible: np.ndarray
+    """(N, Mm) bool."""
+    moving_sd: np.ndarray
+    """(N, K, Mm) signed distance of window centres to the inflated moving discs (m)."""
+    moving_vel_ne_m_s: np.ndarray
+    """(Mm, 2) moving-obstacle velocities estimated from the last two ticks (m/s)."""
+    moving_end_ne_m: np.ndarray
+    """(Mm, 2) predicted positions after ``corridor_horizon_s`` (m)."""
+    nb: np.ndarray
+    """(N, J) indices of each vehicle's repelling neighbours."""
+    nb_mask: np.ndarray
+    """(N, J) bool: neighbour slot used."""
+    nb_dist: np.ndarray
+    """(N, K, J) distance from window centres to those neighbours (m)."""
+    dist_goal: np.ndarray
+    """(N,) distance to goal (m)."""
+    window_u: np.ndarray | None = None
+    """(N, K) the method's potential at the window cells, ``inf`` where blocked (set after step
+    2)."""
+
+
+def neighbours(
+    pos_ne_m: np.ndarray, k_max: int, radius_m: float, use_tree: bool | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The ``k_max`` nearest other vehicles within ``radius_m`` of each vehicle.
+
+    Returns ``(idx (N, J), mask (N, J))`` with ``J = min(N - 1, k_max)``, nearest first. A distance
+    matrix is used for small fleets, a k-d tree (``O(N log N)``) from :data:`KDTREE_MIN_VEHICLES`.
+    """
+    n = pos_ne_m.shape[0]
+    j = min(n - 1, k_max)
+    if j <= 0:
+        return np.zeros((n, 0), dtype=np.intp), np.zeros((n, 0), dtype=bool)
+    rows = np.arange(n)[:, None]
+    if use_tree is None:
+        use_tree = n >= KDTREE_MIN_VEHICLES
+    if not use_tree:
+        d2 = np.sum((pos_ne_m[:, None, :] - pos_ne_m[None, :, :]) ** 2, axis=-1)
+        d2[np.arange(n), np.arange(n)] = np.inf
+        order = np.argsort(d2, axis=1, kind="stable")[:, :j]
+        mask = d2[rows, order] <= radius_m * radius_m
+        return order, mask
+    tree = cKDTree(pos_ne_m)
+    ub = radius_m * (1 + 1e-12) if math.isfinite(radius_m) else np.inf
+    d, idx = tree.query(pos_ne_m, k=j + 1, distance_upper_bound=ub)
+    idx = np.asarray(idx).reshape(n, j + 1)
+    d = np.asarray(d).reshape(n, j + 1)
+    is_self = idx == rows
+    # Move the vehicle itself to the end of its row, keeping the others nearest first.
+    order = np.argsort(is_self, axis=1, kind="stable")[:, :j]
+    idx = idx[rows, order]
+    d = d[rows, order]
+    mask = np.isfinite(d) & (idx < n)
+    return np.where(mask, idx, 0), mask
+
+
+class GridPotentialPlanner(ABC):
+    """Fuzzy + cell decomposition go-to-goal with a method-specific potential (see module doc)."""
+
+    name: ClassVar[str] = ""
+    corridor_horizon_s: ClassVar[float] = 0.0
+    """A visible moving obstacle blocks the cells its inflated disc sweeps over this horizon (s),
+    at its estimated velocity; 0 = only its current footprint (the paper's reading)."""
+
+    def __init__(
+        self,
+        world: World,
+        goals_ne_m: np.ndarray,
+        params: PlannerParams | None = None,
+        *,
+        k_att: np.ndarray | None = None,
+        k_vehicle: np.ndarray | None = None,
+        surface: FuzzySurface | None = None,
+    ) -> None:
+        self.world = world
+        self.params = params or PlannerParams()
+        goals = self._check_goals(goals_ne_m)
+        self.n = goals.shape[0]
+        pp = self.params.potential
+        self.k_att = self._per_vehicle("k_att", k_att, pp.k_att)
+        self.k_vehicle = self._per_vehicle("k_vehicle", k_vehicle, pp.k_vehicle)
+        self.k_static = world.static.k_repulsion(pp.k_obstacle)
+        self.k_moving = world.moving.k_repulsion(pp.k_moving)
+        self.moving_radii_infl_m = world.moving.radii_m + world.safety_radius_m
+        self.surface = surface or default_surface()
+        self.known = KnownMaps(world, self.n)
+        self.goals_ne_m = goals
+        self._psi = np.full(self.n, np.nan)
+        self._yaw = np.full(self.n, np.nan)
+        self._prev_moving: np.ndarray | None = None
+        self._prev_t = -math.inf
+        self.on_goals_changed()
+
+    # ----------------------------------------------------------------------------- validation
+    def _check_goals(self, goals_ne_m: np.ndarray) -> np.ndarray:
+        goals = np.array(goals_ne_m, dtype=np.float64)
+        if goals.ndim != 2 or goals.shape[1] != 2 or goals.shape[0] < 1:
+            raise PlannerInputError("goals_ne_m", goals_ne_m, "an (N, 2) array with N >= 1")
+        if not np.all(np.isfinite(goals)):
+            raise PlannerInputError("goals_ne_m", goals_ne_m, "finite values")
+        if not np.all(self.world.grid.contains(goals)):
+            raise PlannerInputError("goals_ne_m", goals_ne_m, "every goal inside the map")
+        return goals
+
+    def _per_vehicle(self, name: str, value: np.ndarray | None, default: float) -> np.ndarray:
+        if value is None:
+            return np.full(self.n, default)
+        arr = np.asarray(value, dtype=np.float64)
+        if arr.shape != (self.n,) or not np.all(np.isfinite(arr)) or np.any(arr < 0.0):
+            raise PlannerInputError(name, value, f"({self.n},) finite values >= 0")
+        return arr
+
+    def _check_state(
+        self, pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, moving_ne_m: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        pos = np.asarray(pos_ne_m, dtype=np.float64)
+        vel = np.asarray(vel_ne_m_s, dtype=np.float64)
+        if pos.shape != (self.n, 2) or not np.all(np.isfinite(pos)):
+            raise PlannerInputError("pos_ne_m", pos_ne_m, f"a finite ({self.n}, 2) array")
+        if vel.shape != (self.n, 2) or not np.all(np.isfinite(vel)):
+            raise PlannerInputError("vel_ne_m_s", vel_ne_m_s, f"a finite ({self.n}, 2) array")
+        m = len(self.world.moving)
+        if moving_ne_m is None:
+            moving = np.full((m, 2), np.nan)
+        else:
+            moving = np.asarray(moving_ne_m, dtype=np.float64)
+            if moving.shape != (m, 2):
+                raise PlannerInputError("moving_ne_m", moving_ne_m, f"an ({m}, 2) array or None")
+        return pos, vel, moving
+
+    # ----------------------------------------------------------------------------- public API
+    def set_goals(self, goals_ne_m: np.ndarray) -> None:
+        """Replace the goals ``(N, 2)`` (m); the number of vehicles cannot change."""
+        goals = self._check_goals(goals_ne_m)
+        if goals.shape[0] != self.n:
+            raise PlannerInputError("goals_ne_m", goals_ne_m, f"({self.n}, 2) goals")
+        self.goals_ne_m = goals
+        self.on_goals_changed()
+
+    def tick(
+        self,
+        t_s: float,
+        pos_ne_m: np.ndarray,
+        vel_ne_m_s: np.ndarray,
+        moving_ne_m: np.ndarray | None = None,
+    ) -> PlanOutput:
+        """Plan one tick; see :class:`PlanningAlgorithm` for the arguments and the module doc."""
+        if not math.isfinite(t_s):
+            raise PlannerInputError("t_s", t_s, "a finite time (s)")
+        pos, vel, moving = self._check_state(pos_ne_m, vel_ne_m_s, moving_ne_m)
+        p = self.params
+        grid = self.world.grid
+        changed = self.known.update(pos)
+        if changed.any():
+            self.on_known_map_changed(changed)
+        ctx = self._context(t_s, pos, vel, moving)
+        u = self.window_potential(ctx)
+        u = np.where(ctx.blocked, np.inf, u)
+        # Move only to a strictly lower cell: on a tie the vehicle holds (no two-cell dithering).
+        u[:, CENTRE] -= _TIE_M * self.params.potential.k_att / self.params.potential.length_scale_m
+        ctx.window_u = u
+        k_best = np.argmin(u, axis=1)
+        rows = np.arange(self.n)
+        target = ctx.centres[rows, k_best].copy()
+        none_free = ~np.isfinite(u[rows, k_best])
+        for i in np.flatnonzero(none_free):
+            # Inside a blocked region (overrun by a moving obstacle's corridor, or drifted into
+            # an obstacle): head for the nearest free cell outside it.
+            target[i] = self._nearest_free(i, ctx)
+        status = np.where(k_best == CENTRE, VehicleStatus.LOCAL_MINIMUM, VehicleStatus.EN_ROUTE)
+        status = status.astype(np.int8)
+        target, status = self.adjust_targets(ctx, target, status)
+
+        # Fuzzy navigation toward the chosen cell.
+        desired = target - pos
+        desired_norm = np.linalg.norm(desired, axis=1)
+        desired_bearing = np.where(desired_norm > 1e-9, bearing(desired), self._psi)
+        first = np.isnan(self._psi)
+        goal_bearing = bearing(self.goals_ne_m - pos)
+        self._psi = np.where(
+            first, np.where(np.isnan(desired_bearing), goal_bearing, desired_bearing), self._psi
+        )
+        desired_bearing = np.where(np.isnan(desired_bearing), self._psi, desired_bearing)
+        err = wrap_angle(desired_bearing - self._psi)
+        clearance = self._clearance(ctx, unit_from_bearing(desired_bearing))
+        speed_frac, turn = self.surface.lookup(ctx.dist_goal, clearance, err)
+        psi = wrap_angle(self._psi + turn)
+        reaction = np.linalg.norm(vel, axis=1) * p.planner_period_s
+        room = np.maximum(np.minimum(clearance - reaction, ctx.dist_goal), 0.0)
+        brake = np.sqrt(2.0 * p.brake_accel_m_s2 * room)
+        speed = np.minimum(np.clip(speed_frac, 0.0, 1.0) * p.cruise_speed_m_s, brake)
+        speed = np.where(
+            status == VehicleStatus.ESCAPING, np.minimum(speed, p.escape_speed_m_s), speed
+        )
+        step = (speed * p.planner_period_s)[:, None]
+        sp = pos + step * unit_from_bearing(psi)
+        # A smoothed heading that would put the setpoint in a blocked cell snaps to the chosen cell.
+        unsafe = ~is_safe(
+            grid, self.known, sp, ctx.moving_ne_m, self.moving_radii_infl_m, ctx.moving_visible
+        )
+        psi = np.where(unsafe, desired_bearing, psi)
+        direction = unit_from_bearing(psi)
+        sp = np.where(unsafe[:, None], pos + step * direction, sp)
+        # From a mixed cell a short step may stay in it: aim at the chosen cell's centre itself.
+        unsafe &= ~is_safe(
+            grid, self.known, sp, ctx.moving_ne_m, self.moving_radii_infl_m, ctx.moving_visible
+        )
+        sp[unsafe] = target[unsafe]
+        vff = speed[:, None] * direction
+
+        hold = status == VehicleStatus.LOCAL_MINIMUM
+        sp[hold] = target[hold]
+        vff[hold] = 0.0
+        speed = np.where(hold, 0.0, speed)
+
+        goal_clear = self._moving_clearance(self.goals_ne_m, ctx) > p.moving_capture_margin_m
+        capture = (ctx.dist_goal <= p.capture_radius_m) & goal_clear
+        sp[capture] = self.goals_ne_m[capture]
+        vff[capture] = 0.0
+        speed = np.where(capture, 0.0, speed)
+        status[capture] = VehicleStatus.AT_GOAL
+
+        safe_sp, overridden = enforce_safe_setpoints(
+            grid,
+            self.known,
+            sp,
+            target,
+            pos,
+            ctx.moving_ne_m,
+            self.moving_radii_infl_m,
+            ctx.moving_visible,
+        )
+        vff[overridden] = 0.0
+        self._psi = psi
+        yaw = np.where(np.isnan(self._yaw), goal_bearing, self._yaw)
+        yaw = np.where(speed > p.yaw_hold_speed_m_s, psi, yaw)
+        self._yaw = yaw
+        alt = np.full((self.n, 1), -self.world.altitude_m)
+        return PlanOutput(
+            t_s=float(t_s),
+            setpoint_ned_m=np.hstack([safe_sp, alt]),
+            vel_ff_ned_m_s=np.hstack([vff, np.zeros((self.n, 1))]),
+            yaw_rad=yaw.copy(),
+            status=status,
+            overridden=overridden,
+            goal_ne_m=self.goals_ne_m.copy(),
+        )
+
+    # ----------------------------------------------------------------------------- internals
+    def _context(
+        self, t_s: float, pos: np.ndarray, vel: np.ndarray, moving: np.ndarray
+    ) -> TickContext:
+        p = self.params
+        world = self.world
+        grid = world.grid
+        cell = np.clip(grid.cell_of(pos), 0, np.array(grid.shape) - 1)
+        cells = cell[:, None, :] + WINDOW_OFFSETS[None]
+        centres = grid.centre_of(cells)
+        blocked = self.known.occupied(cells)
+        m = moving.shape[0]
+        if m:
+            seen = np.all(np.isfinite(moving), axis=1)
+            mov = np.where(seen[:, None], moving, 0.0)
+            sd_pos = np.linalg.norm(pos[:, None, :] - mov[None], axis=-1) - world.moving.radii_m
+            visible = seen[None, :] & (sd_pos <= world.sensor_range_m)
+            diff = centres[:, :, None, :] - mov[None, None]
+            moving_sd = np.linalg.norm(diff, axis=-1) - self.moving_radii_infl_m
+            moving_sd = np.where(visible[:, None, :], moving_sd, np.inf)
+            moving_vel = np.zeros((m, 2))
+            if self._prev_moving is not None and t_s > self._prev_t:
+                both = seen & np.all(np.isfinite(self._prev_moving), axis=1)
+                est = (mov - np.nan_to_num(self._prev_moving)) / (t_s - self._prev_t)
+                moving_vel[both] = est[both]
+            self._prev_moving, self._prev_t = moving.copy(), t_s
+            moving_end = mov + moving_vel * self.corridor_horizon_s
+            corridor_sd = segment_distance(centres, mov, moving_end) - self.moving_radii_infl_m
+            corridor_sd = np.where(visible[:, None, :], corridor_sd, np.inf)
+            blocked = blocked | np.any(corridor_sd < grid.half_diagonal_m, axis=-1)
+            moving = mov
+        else:
+            visible = np.zeros((self.n, 0), dtype=bool)
+            moving_sd = np.zeros((self.n, cells.shape[1], 0))
+            moving_vel = np.zeros((0, 2))
+            moving_end = np.zeros((0, 2))
+        nb, nb_mask = neighbours(pos, p.max_neighbours, p.neighbour_radius_m)
+        nb_dist = np.linalg.norm(centres[:, :, None, :] - pos[nb][:, None, :, :], axis=-1)
+        dist_goal = np.linalg.norm(pos - self.goals_ne_m, axis=1)
+        return TickContext(
+            t_s=t_s,
+            pos=pos,
+            vel=vel,
+            cell=cell,
+            cells=cells,
+            centres=centres,
+            blocked=blocked,
+            moving_ne_m=moving,
+            moving_visible=visible,
+            moving_sd=moving_sd,
+            moving_vel_ne_m_s=moving_vel,
+            moving_end_ne_m=moving_end,
+            nb=nb,
+            nb_mask=nb_mask,
+            nb_dist=nb_dist,
+            dist_goal=dist_goal,
+        )
+
+    def _moving_clearance(self, points: np.ndarray, ctx: TickContext) -> np.ndarray:
+        """Distance ``(N,)`` from each vehicle's point to the visible moving obstacles' inflated
+        corridors (the disc swept over ``corridor_horizon_s``; the disc itself if 0) (m)."""
+        if ctx.moving_ne_m.shape[0] == 0:
+            return np.full(points.shape[0], np.inf)
+        d = segment_distance(points, ctx.moving_ne_m, ctx.moving_end_ne_m)
+        d = d - self.moving_radii_infl_m
+        return np.where(ctx.moving_visible, d, np.inf).min(axis=1)
+
+    def _clearance(self, ctx: TickContext, direction: np.ndarray) -> np.ndarray:
+        """Fuzzy clearance input ``(N,)`` (m) for vehicles about to move along ``direction (N, 2)``.
+
+        The distance to the nearest known inflated static obstacle, visible inflated moving obstacle
+        or other vehicle (beyond ``min_separation_m``) *that the vehicle's own move approaches*: a
+        short step (``_PROBE_M``) along ``direction`` brings it closer to where the thing will be
+        after that step (moving things advanced at their velocities, the step flown at cruise
+        speed). Things beside or behind do not slow the vehicle, so it flees a moving obstacle at
+        full speed instead of braking in front of it, and flies along a wall; 1e9 if nothing is
+        approached.
+        """
+        p = self.params
+        tau = _PROBE_M / p.cruise_speed_m_s
+        probe = ctx.pos + _PROBE_M * direction
+        c = np.full(self.n, np.inf)
+        if len(self.world.static):
+            sd0 = self.world.static.signed_distance(ctx.pos)
+            sd1 = self.world.static.signed_distance(probe)
+            use = self.known.known & (sd1 < sd0)
+            c = np.minimum(c, np.where(use, sd0 - self.world.safety_radius_m, np.inf).min(axis=1))
+        if ctx.moving_ne_m.shape[0]:
+            mov1 = ctx.moving_ne_m + ctx.moving_vel_ne_m_s * tau
+            d0 = np.linalg.norm(ctx.pos[:, None, :] - ctx.moving_ne_m[None], axis=-1)
+            ahead = np.linalg.norm(probe[:, None, :] - mov1[None], axis=-1) < np.linalg.norm(
+                ctx.pos[:, None, :] - mov1[None], axis=-1
+            )
+            use = ctx.moving_visible & ahead
+            c = np.minimum(c, np.where(use, d0 - self.moving_radii_infl_m, np.inf).min(axis=1))
+        if ctx.nb.shape[1]:
+            q0 = ctx.pos[ctx.nb]
+            q1 = q0 + ctx.vel[ctx.nb] * tau
+            d0 = np.linalg.norm(q0 - ctx.pos[:, None, :], axis=-1)
+            ahead = np.linalg.norm(q1 - probe[:, None, :], axis=-1) < np.linalg.norm(
+                q1 - ctx.pos[:, None, :], axis=-1
+            )
+            use = ctx.nb_mask & ahead
+            c = np.minimum(c, np.where(use, d0 - p.min_separation_m, np.inf).min(axis=1))
+        return np.where(np.isfinite(c), c, 1e9)
+
+    def _nearest_free(self, i: int, ctx: TickContext) -> np.ndarray:
+        """Centre ``(2,)`` of the free cell nearest to vehicle ``i`` (known static obstacles and
+        visible moving corridors), searched in growing squares; the position itself if none."""
+        grid = self.world.grid
+        occ = self.known.occupancy(i)
+        c = ctx.cell[i]
+        radius = 2
+        while True:
+            lo = np.maximum(c - radius, 0)
+            hi = np.minimum(c + radius + 1, grid.shape)
+            ii, jj = np.meshgrid(np.arange(lo[0], hi[0]), np.arange(lo[1], hi[1]), indexing="ij")
+            centres = grid.centre_of(np.stack([ii, jj], axis=-1))[~occ[ii, jj]]
+            if centres.size and ctx.moving_ne_m.shape[0]:
+                d = segment_distance(centres, ctx.moving_ne_m, ctx.moving_end_ne_m)
+                d = d - self.moving_radii_infl_m
+                d = np.where(ctx.moving_visible[i], d, np.inf).min(axis=1)
+                centres = centres[d >= grid.half_diagonal_m]
+            if centres.size:
+                return centres[np.argmin(np.linalg.norm(centres - ctx.pos[i], axis=1))]
+            if np.all(lo == 0) and np.all(hi == grid.shape):
+                return ctx.pos[i].copy()
+            radius = radius * 2 + 1
+
+    # ----------------------------------------------------------------------------- potentials
+    def vehicle_repulsion(self, ctx: TickContext) -> np.ndarray:
+        """Sum of ``k_Rj / (d_j / L)`` over each vehicle's neighbours at the window cells ``(N,
+        K)``."""
+        k = self.k_vehicle[ctx.nb][:, None, :]
+        return repulsion(
+            ctx.nb_dist, k, self.params.potential.length_scale_m, ctx.nb_mask[:, None, :]
+        )
+
+    def static_repulsion(self, ctx: TickContext) -> np.ndarray:
+        """Sum of ``k_o / (d_o / L)`` over each vehicle's known static obstacles ``(N, K)``."""
+        if not len(self.world.static):
+            return np.zeros(ctx.cells.shape[:2])
+        sd = self.world.static.signed_distance(ctx.centres) - self.world.safety_radius_m
+        return repulsion(
+            sd, self.k_static, self.params.potential.length_scale_m, self.known.known[:, None, :]
+        )
+
+    def moving_repulsion(self, ctx: TickContext) -> np.ndarray:
+        """Sum of ``k / (d / L)`` over the visible moving obstacles ``(N, K)``."""
+        if ctx.moving_sd.shape[-1] == 0:
+            return np.zeros(ctx.cells.shape[:2])
+        return repulsion(
+            ctx.moving_sd,
+            self.k_moving,
+            self.params.potential.length_scale_m,
+            ctx.moving_visible[:, None, :],
+        )
+
+    def euclidean_attraction(self, ctx: TickContext) -> np.ndarray:
+        """The paper's ``S_G`` at the window cells ``(N, K)``."""
+        return attraction(
+            ctx.centres,
+            self.goals_ne_m[:, None, :],
+            self.k_att[:, None],
+            self.params.potential.length_scale_m,
+        )
+
+    @abstractmethod
+    def window_potential(self, ctx: TickContext) -> np.ndarray:
+        """Potential ``(N, K)`` of each vehicle at its window cells (before masking)."""
+
+    def adjust_targets(
+        self, ctx: TickContext, target_ne_m: np.ndarray, status: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Hook: change the chosen targets ``(N, 2)`` and statuses ``(N,)``; default: unchanged."""
+        return target_ne_m, status
+
+    def on_known_map_changed(self, changed: np.ndarray) -> None:  # noqa: B027 (optional hook)
+        """Hook: the known maps of vehicles ``changed (N,) bool`` gained obstacles."""
+
+    def on_goals_changed(self) -> None:  # noqa: B027 (optional hook)
+        """Hook: :attr:`goals_ne_m` was (re)set."""

@@ -1,0 +1,118 @@
+"""Vectorised planar geometry in the local north-east plane (metres).
+
+Points are arrays of shape ``(..., 2)`` holding ``(north_m, east_m)``. Signed distances are negative
+inside a shape, zero on its boundary, positive outside; every function broadcasts over the leading
+point dimensions and over the shapes, without Python loops over points.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def wrap_angle(angle_rad: np.ndarray | float) -> np.ndarray:
+    """Wrap angles to ``[-pi, pi)`` (rad)."""
+    return (np.asarray(angle_rad) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def bearing(vec_ne: np.ndarray) -> np.ndarray:
+    """Bearing of north-east vectors ``(..., 2)``: angle from north, clockwise positive (rad).
+
+    This is the NED yaw convention: ``(cos b, sin b)`` is the unit vector ``(north, east)``.
+    """
+    vec_ne = np.asarray(vec_ne, dtype=np.float64)
+    return np.arctan2(vec_ne[..., 1], vec_ne[..., 0])
+
+
+def unit_from_bearing(bearing_rad: np.ndarray | float) -> np.ndarray:
+    """Unit north-east vectors ``(..., 2)`` for bearings ``(...)`` (rad, clockwise from north)."""
+    b = np.asarray(bearing_rad, dtype=np.float64)
+    return np.stack([np.cos(b), np.sin(b)], axis=-1)
+
+
+def cross2(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """z-component of the cross product of planar vectors ``(..., 2)`` taken as (north, east)."""
+    return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+
+
+def circle_signed_distance(
+    points_ne_m: np.ndarray, centres_ne_m: np.ndarray, radii_m: np.ndarray
+) -> np.ndarray:
+    """Signed distance from points ``(..., 2)`` to circles ``(M, 2)``, ``(M,)`` -> ``(..., M)``
+    (m)."""
+    diff = points_ne_m[..., None, :] - centres_ne_m
+    return np.sqrt(np.einsum("...i,...i->...", diff, diff)) - radii_m
+
+
+def segment_distance(points_ne_m: np.ndarray, a_ne_m: np.ndarray, b_ne_m: np.ndarray) -> np.ndarray:
+    """Distance from points ``(..., 2)`` to segments ``a -> b`` of shape ``(S..., 2)``.
+
+    Returns ``(..., S...)``: the point dimensions first, then the segment dimensions. Zero-length
+    segments give the distance to the point ``a``.
+    """
+    ab = b_ne_m - a_ne_m
+    denom = np.einsum("...i,...i->...", ab, ab)
+    safe = np.where(denom > 0.0, denom, 1.0)
+    extra = a_ne_m.ndim - 1
+    p = points_ne_m.reshape(points_ne_m.shape[:-1] + (1,) * extra + (2,))
+    ap = p - a_ne_m
+    t = np.clip(np.einsum("...i,...i->...", ap, ab) / safe, 0.0, 1.0)
+    t = np.where(denom > 0.0, t, 0.0)
+    closest = a_ne_m + t[..., None] * ab
+    d = p - closest
+    return np.sqrt(np.einsum("...i,...i->...", d, d))
+
+
+def polygon_signed_area(vertices_ne_m: np.ndarray) -> float:
+    """Signed area of a polygon ``(V, 2)`` with the ``cross2`` orientation (m^2)."""
+    v = np.asarray(vertices_ne_m, dtype=np.float64)
+    return 0.5 * float(np.sum(cross2(v, np.roll(v, -1, axis=0))))
+
+
+def is_convex_polygon(vertices_ne_m: np.ndarray, tol: float = 1e-9) -> bool:
+    """True if the polygon ``(V, 2)`` is strictly convex (no reflex vertex, non-zero area)."""
+    v = np.asarray(vertices_ne_m, dtype=np.float64)
+    if v.shape[0] < 3:
+        return False
+    e = np.roll(v, -1, axis=0) - v
+    turns = cross2(e, np.roll(e, -1, axis=0))
+    area = polygon_signed_area(v)
+    if abs(area) <= tol:
+        return False
+    return bool(np.all(turns * np.sign(area) >= -tol))
+
+
+def orient_positive(vertices_ne_m: np.ndarray) -> np.ndarray:
+    """Return the polygon with positive ``cross2`` orientation (interior on the left of each
+    edge)."""
+    v = np.asarray(vertices_ne_m, dtype=np.float64)
+    return v if polygon_signed_area(v) > 0.0 else v[::-1].copy()
+
+
+def convex_polygons_signed_distance(
+    points_ne_m: np.ndarray, vertices_ne_m: np.ndarray, valid: np.ndarray
+) -> np.ndarray:
+    """Signed distance from points ``(..., 2)`` to convex polygons ``(P, V, 2)`` -> ``(..., P)``
+    (m).
+
+    Polygons with fewer than ``V`` vertices are padded: ``valid (P, V)`` marks the real edges (edge
+    ``k`` runs from vertex ``k`` to the next valid vertex). Vertices must be positively oriented
+    (:func:`orient_positive`).
+    """
+    a = vertices_ne_m
+    nxt = _next_valid_index(valid)
+    b = np.take_along_axis(vertices_ne_m, nxt[..., None], axis=1)
+    d = segment_distance(points_ne_m, a, b)  # (..., P, V)
+    d = np.where(valid, d, np.inf)
+    dmin = d.min(axis=-1)
+    p = points_ne_m.reshape((*points_ne_m.shape[:-1], 1, 1, 2))
+    side = cross2(b - a, p - a)  # (..., P, V): >= 0 on the interior side of the edge
+    inside = np.all(np.where(valid, side >= 0.0, True), axis=-1)
+    return np.where(inside, -dmin, dmin)
+
+
+def _next_valid_index(valid: np.ndarray) -> np.ndarray:
+    """Index of the next valid vertex (cyclically) for each vertex slot, shape ``(P, V)``."""
+    n_valid = valid.sum(axis=1)
+    idx = np.arange(valid.shape[1])[None, :]
+    return np.where(idx + 1 < n_valid[:, None], idx + 1, 0)
