@@ -241,8 +241,8 @@ def main() -> int:
         "vehicles), so the cost is O(N log N) with a small log term.",
         "- Map size: 100 x 100 -> 1000 x 1000 at N = 3 changes the tick by "
         + ", ".join(f"`{a}` x{v:.2f}" for a, v in big.items())
-        + ": the window evaluation does not depend on the map. (The big map also has 44 obstacles"
-        " instead of 5; static terms cost O(N x 9 x M), visible at N = 300 for `fcdapf`.)",
+        + ": the window evaluation does not depend on the map. (The big map also has 45 obstacles"
+        " instead of 9; static terms cost O(N x 9 x M), visible at N = 300 for `fcdapf`.)",
         f"- Fuzzy lookup vs `compute()` (target >= 100 x): x{speedup:.0f} per single call: "
         f"{verdict(speedup >= 100.0)}.",
         "- One-off costs not in the tick: compiling the fuzzy surface (above), and for `fcdapf_geo`"

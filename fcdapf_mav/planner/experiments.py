@@ -22,6 +22,7 @@ import numpy as np
 
 from fcdapf_mav.planner.algorithms.fcdapf_geo import FCDAPFGeo
 from fcdapf_mav.planner.errors import PlannerError
+from fcdapf_mav.planner.fleet_model import FleetModel
 from fcdapf_mav.planner.fuzzy import FuzzySurface, default_surface
 from fcdapf_mav.planner.metrics import RunMetrics, compute_metrics, lower_bound
 from fcdapf_mav.planner.plotting import figure_potentials, figure_runs
@@ -48,16 +49,24 @@ def with_potential(sc: Scenario, **changes: float) -> Scenario:
 
 
 def run_all(
-    missions: Sequence[Path], algorithms: Sequence[str], surface: FuzzySurface
+    missions: Sequence[Path],
+    algorithms: Sequence[str],
+    surface: FuzzySurface,
+    full_model: bool = False,
 ) -> dict[str, list[tuple[SimResult, RunMetrics]]]:
-    """Fly every mission with every algorithm; ``{mission name: [(result, metrics), ...]}``."""
+    """Fly every mission with every algorithm; ``{mission name: [(result, metrics), ...]}``.
+
+    ``full_model`` flies the 12-state model + flight controller (:class:`FleetModel`) instead of
+    the point masses, which also gives the energy.
+    """
     out: dict[str, list[tuple[SimResult, RunMetrics]]] = {}
     for path in missions:
         sc = load_scenario(path)
         bound = lower_bound(sc)
         runs = []
         for alg in algorithms:
-            res = simulate(sc, alg, surface=surface)
+            model = FleetModel(sc.n) if full_model else None
+            res = simulate(sc, alg, model=model, surface=surface)
             met = compute_metrics(res, bound)
             logger.info(
                 "%s %s: formed=%s t=%.2f s", sc.name, alg, met.formed, met.time_to_formation_s
@@ -97,11 +106,43 @@ def _paths(m: RunMetrics, names: Sequence[str]) -> str:
     )
 
 
+def full_model_table(runs: list[tuple[SimResult, RunMetrics]]) -> list[str]:
+    """Markdown rows for the runs flown with the 12-state model (time, ratio, energy)."""
+    lines = [
+        "Full 12-state model + flight controller (`FleetModel`, 2 ms physics), same planner. The",
+        "model's tracking lag and overshoot change where a vehicle meets a local minimum, so a run",
+        "can form here and not with point masses, and fly closer to obstacles than its setpoints:",
+        "",
+        "| algorithm | formed | t form (s) | ratio | paths (m) | min v-v (m) | min obs (m) | "
+        "coll | energy per vehicle (kJ) | energy total (kJ) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for _, m in runs:
+        energy = m.energy_j if m.energy_j is not None else np.full(len(m.path_length_m), np.nan)
+        lines.append(
+            f"| `{m.algorithm}` | {'yes' if m.formed else 'no'} | "
+            f"{_fmt(m.time_to_formation_s)} | {_fmt(m.ratio, 2)} | "
+            + " / ".join(f"{v:.0f}" for v in m.path_length_m)
+            + f" | {_fmt(m.min_vehicle_separation_m)} | {_fmt(m.min_obstacle_clearance_m, 2)} | "
+            f"{m.vehicle_collisions + m.obstacle_collisions} | "
+            + " / ".join(_fmt(e / 1000.0) for e in energy)
+            + f" | {_fmt(float(np.sum(energy)) / 1000.0)} |"
+        )
+    lines += [
+        "",
+        "Energy is rotor shaft energy (sum of drag torque x speed, `docs/model.md`) from the start",
+        "of the run until the formation is held; about 273 W per vehicle at hover.",
+        "",
+    ]
+    return lines
+
+
 def results_markdown(
     results: dict[str, list[tuple[SimResult, RunMetrics]]],
     sens: list[tuple[str, float, dict[str, RunMetrics]]] | None,
     sens_mission: str,
     figures: dict[str, str],
+    full: dict[str, list[tuple[SimResult, RunMetrics]]] | None = None,
 ) -> str:
     """The text of ``docs/results.md``."""
     lines = [
@@ -126,8 +167,8 @@ def results_markdown(
         "centre to a raw (not inflated) obstacle surface; **coll** = collision events",
         "(vehicle-vehicle < 1 m, vehicle-obstacle < 0.5 m); **esc** = local-minimum escapes",
         "started; **dv** = sum over vehicles of the integral of |acceleration| (m/s), a kinematic",
-        "effort proxy. Energy: not available, the point-mass model has no power model (the",
-        "12-state model will provide it through the `VehicleModel.energy_j` seam).",
+        "effort proxy. The point-mass model has no power model: energy is in the second table",
+        "of each mission, flown with the 12-state model and the flight controller.",
         "",
     ]
     for mission, runs in results.items():
@@ -137,8 +178,8 @@ def results_markdown(
             lines += [f"![{mission}]({figures[mission]})", ""]
         lines += [
             "| algorithm | formed | t form (s) | first (s) | bound (s) | ratio | paths (m) | "
-            "min v-v (m) | min obs (m) | coll | esc | dv (m/s) | sim wall (s) |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+            "min v-v (m) | min obs (m) | coll | esc | dv (m/s) |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         for _, m in runs:
             esc = "-" if m.escapes is None else str(int(np.sum(m.escapes)))
@@ -148,7 +189,7 @@ def results_markdown(
                 f"{_fmt(m.bound_s)} | {_fmt(m.ratio, 2)} | {_paths(m, sc.names)} | "
                 f"{_fmt(m.min_vehicle_separation_m)} | {_fmt(m.min_obstacle_clearance_m, 2)} | "
                 f"{m.vehicle_collisions + m.obstacle_collisions} | {esc} | "
-                f"{_fmt(float(np.sum(m.delta_v_m_s)))} | {m.wall_time_s:.2f} |"
+                f"{_fmt(float(np.sum(m.delta_v_m_s)))} |"
             )
         m0 = runs[0][1]
         lines += [
@@ -170,6 +211,8 @@ def results_markdown(
                     "the unweighted map (the baseline has no escape).",
                     "",
                 ]
+        if full and mission in full:
+            lines += full_model_table(full[mission])
     lines += _findings(results)
     if sens:
         algs = list(sens[0][2])
@@ -200,6 +243,19 @@ def results_markdown(
         "",
     ]
     return "\n".join(lines)
+
+
+DISCUSSION_BEGIN = "<!-- discussion: hand-written, kept when the file is regenerated -->"
+DISCUSSION_END = "<!-- /discussion -->"
+
+
+def _discussion(previous: str) -> str:
+    """The hand-written discussion block of a previous ``results.md`` (markers included), or ''."""
+    start = previous.find(DISCUSSION_BEGIN)
+    end = previous.find(DISCUSSION_END)
+    if start < 0 or end < start:
+        return ""
+    return previous[start : end + len(DISCUSSION_END)]
 
 
 def _final_dist(runs: list[tuple[SimResult, RunMetrics]], alg: str) -> np.ndarray:
@@ -315,6 +371,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         surface = default_surface()
         missions = [args.missions / f"{name}.yaml" for name in args.only]
         results = run_all(missions, args.algorithms, surface)
+        full = run_all(missions, args.algorithms, surface, full_model=True)
         fig_dir = args.docs / "figures"
         fig_dir.mkdir(parents=True, exist_ok=True)
         figures: dict[str, str] = {}
@@ -338,8 +395,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                 [a for a in ("fcdapf", "fcdapf_geo") if a in args.algorithms],
                 surface,
             )
-        text = results_markdown(results, sens, sens_mission, figures)
-        (args.docs / "results.md").write_text(text, encoding="utf-8")
+        text = results_markdown(results, sens, sens_mission, figures, full)
+        out = args.docs / "results.md"
+        kept = _discussion(out.read_text(encoding="utf-8")) if out.exists() else ""
+        if kept:
+            text = text.replace("## Environment", kept + "\n\n## Environment", 1)
+        out.write_text(text, encoding="utf-8")
     except (PlannerError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

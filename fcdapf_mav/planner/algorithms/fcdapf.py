@@ -57,9 +57,8 @@ class FCDAPF(GridPotentialPlanner):
     def on_goals_changed(self) -> None:
         """Reset the progress trackers and any escape in progress."""
         n = self.n
-        self.mode = np.zeros(n, dtype=np.int8)
-        self.escapes = np.zeros(n, dtype=np.int64)
-        """(N,) number of escapes started per vehicle."""
+        self.mode = np.zeros(n, dtype=np.int8)  # (N,) DESCENT / APPROACH / FOLLOW
+        self.escapes = np.zeros(n, dtype=np.int64)  # (N,) escapes started per vehicle
         self._hand = np.ones(n, dtype=np.int64)
         self._dir = np.zeros(n, dtype=np.int64)
         self._wall_cell = np.full((n, 2), -1, dtype=np.intp)
