@@ -150,7 +150,7 @@ class ArduPilotFlavour(Flavour):
                 (msg.afx, msg.afy, msg.afz),
                 msg.yaw,
                 msg.yaw_rate,
-                v.home,
+                v.origin,
             )
         if sp is None:
             v.counters.setpoints_rejected += 1

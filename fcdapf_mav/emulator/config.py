@@ -23,10 +23,14 @@ from typing import Any, Literal
 from fcdapf_mav.control.params import ControlParams
 from fcdapf_mav.emulator.errors import EmulatorConfigError
 from fcdapf_mav.emulator.geo import GeoPoint
+from fcdapf_mav.emulator.traffic import TrafficSpec
 from fcdapf_mav.model.airframe import Airframe
 
 Autopilot = Literal["px4", "ardupilot"]
 ClockKind = Literal["wall", "manual"]
+LocalOrigin = Literal["start", "home"]
+MAX_START_M = 1.0e5
+"""Largest accepted |start coordinate| (m) from ``home``."""
 
 PX4_SITL_HOME = GeoPoint(47.397742, 8.545594, 488.0)
 """PX4 SITL's default home (Zurich), also used for the ArduPilot flavour unless overridden."""
@@ -60,10 +64,34 @@ class EmulatorConfig:
     """``wall``: free-running at ``speedup``; ``manual``: time moves only in
     ``Emulator.advance``."""
     home: GeoPoint = PX4_SITL_HOME
-    """Geodetic origin of the shared local frame; vehicle 0 starts here."""
+    """Geodetic origin of the shared local frame (the map origin); vehicle 0 starts here unless
+    ``starts_ned_m`` says otherwise."""
     spacing_m: float = 2.0
-    """Vehicle ``i`` starts ``i * spacing_m`` metres east of ``home`` (its own home and EKF
-    origin)."""
+    """Without ``starts_ned_m``: vehicle ``i`` starts ``i * spacing_m`` metres east of ``home``."""
+    starts_ned_m: tuple[tuple[float, float, float], ...] | None = None
+    """Per-vehicle start points (m NED from ``home``, down = 0: on the flat ground); each is that
+    vehicle's home (RTL target, HOME_POSITION). ``(north, east)`` pairs are accepted."""
+    start_yaw_rad: tuple[float, ...] | None = None
+    """Per-vehicle initial heading (rad); None = 0 (north) for every vehicle."""
+    local_origin: LocalOrigin = "start"
+    """Origin of each vehicle's LOCAL_POSITION_NED (its EKF origin): ``start`` = its own start
+    point, as separate PX4 / ArduPilot SITL instances do; ``home`` = ``home`` for every vehicle,
+    so all vehicles report positions in one shared frame (the map frame)."""
+    traffic: tuple[TrafficSpec, ...] = ()
+    """Other aircraft in the world, published as ADSB_VEHICLE (see ``traffic.py``)."""
+    traffic_hz: float = 4.0
+    """ADSB_VEHICLE rate per target and link (Hz, vehicle time)."""
+    traffic_range_m: float = math.inf
+    """A vehicle reports a target only within this horizontal distance (m): its receiver range."""
+    traffic_epoch_s: float = 0.0
+    """Vehicle time at which traffic time starts (s); ``Emulator.set_traffic_epoch`` moves it."""
+    refuse_arm: tuple[int, ...] = ()
+    """Test hook: system ids whose (unforced) arm command is refused with the flavour's refusal
+    (PX4 TEMPORARILY_REJECTED, ArduPilot FAILED), as when a pre-arm check fails at arming time
+    while SYS_STATUS still reports healthy. Forced arming (param2 21196) still works."""
+    refuse_offboard: tuple[int, ...] = ()
+    """Test hook: system ids that refuse to enter the setpoint mode (PX4 OFFBOARD, ArduPilot
+    GUIDED) with the flavour's refusal, whatever the setpoint stream."""
     host: str = "127.0.0.1"
     """Loopback address to bind and send to."""
     base_port: int | None = None
@@ -152,6 +180,70 @@ class EmulatorConfig:
         for name, value in self.params.items():
             if not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise EmulatorConfigError(f"params[{name}]", value, "a finite number")
+        self._check_starts()
+        if self.local_origin not in ("start", "home"):
+            raise EmulatorConfigError("local_origin", self.local_origin, "'start' or 'home'")
+        for k, t in enumerate(self.traffic):
+            if not isinstance(t, TrafficSpec):
+                raise EmulatorConfigError(f"traffic[{k}]", t, "a TrafficSpec")
+        icaos = [t.icao for t in self.traffic]
+        if len(set(icaos)) != len(icaos):
+            raise EmulatorConfigError("traffic[].icao", icaos, "distinct ICAO addresses")
+        _check_float("traffic_hz", self.traffic_hz, 0.01, 100.0)
+        rng = self.traffic_range_m
+        if isinstance(rng, bool) or not (isinstance(rng, (int, float)) and rng > 0):
+            raise EmulatorConfigError("traffic_range_m", self.traffic_range_m, "a number > 0")
+        _check_float("traffic_epoch_s", self.traffic_epoch_s, 0.0, 1e9)
+        for name in ("refuse_arm", "refuse_offboard"):
+            for sysid in getattr(self, name):
+                _check_int(f"{name}[]", sysid, 1, self.n_vehicles)
+
+    def _check_starts(self) -> None:
+        if self.starts_ned_m is not None:
+            if len(self.starts_ned_m) != self.n_vehicles:
+                raise EmulatorConfigError(
+                    "starts_ned_m", self.starts_ned_m, f"{self.n_vehicles} points, one per vehicle"
+                )
+            starts = []
+            for k, p in enumerate(self.starts_ned_m):
+                try:
+                    vals = tuple(float(c) for c in p)
+                except (TypeError, ValueError):
+                    vals = ()
+                if len(vals) == 2:
+                    vals = (*vals, 0.0)
+                if len(vals) != 3 or not all(math.isfinite(c) for c in vals):
+                    raise EmulatorConfigError(
+                        f"starts_ned_m[{k}]", p, "(north_m, east_m[, down_m]) finite numbers"
+                    )
+                if abs(vals[0]) > MAX_START_M or abs(vals[1]) > MAX_START_M:
+                    raise EmulatorConfigError(
+                        f"starts_ned_m[{k}]", p, f"|north|, |east| <= {MAX_START_M:g} m"
+                    )
+                if vals[2] != 0.0:
+                    raise EmulatorConfigError(
+                        f"starts_ned_m[{k}]", p, "down_m = 0 (vehicles start on the flat ground)"
+                    )
+                starts.append(vals)
+            object.__setattr__(self, "starts_ned_m", tuple(starts))
+        if self.start_yaw_rad is not None:
+            if len(self.start_yaw_rad) != self.n_vehicles:
+                raise EmulatorConfigError(
+                    "start_yaw_rad", self.start_yaw_rad, f"{self.n_vehicles} headings (rad)"
+                )
+            for k, y in enumerate(self.start_yaw_rad):
+                _check_float(f"start_yaw_rad[{k}]", y, -1e3, 1e3)
+            object.__setattr__(self, "start_yaw_rad", tuple(float(y) for y in self.start_yaw_rad))
+
+    def start_ned_m(self, i: int) -> tuple[float, float, float]:
+        """Start point of vehicle ``i`` (m NED from ``home``)."""
+        if self.starts_ned_m is not None:
+            return self.starts_ned_m[i]
+        return (0.0, i * self.spacing_m, 0.0)
+
+    def start_yaw(self, i: int) -> float:
+        """Initial heading of vehicle ``i`` (rad)."""
+        return 0.0 if self.start_yaw_rad is None else self.start_yaw_rad[i]
 
     # --- derived ----------------------------------------------------------------------------------
     @property
@@ -191,8 +283,18 @@ class EmulatorConfig:
             kwargs["home"] = parse_home(kwargs["home"])
         if isinstance(kwargs.get("signing_key"), str):
             kwargs["signing_key"] = parse_key(kwargs["signing_key"])
-        if isinstance(kwargs.get("remote_ports"), list):
-            kwargs["remote_ports"] = tuple(kwargs["remote_ports"])
+        for key in ("remote_ports", "start_yaw_rad", "refuse_arm", "refuse_offboard"):
+            if isinstance(kwargs.get(key), list):
+                kwargs[key] = tuple(kwargs[key])
+        if isinstance(kwargs.get("starts_ned_m"), list):
+            kwargs["starts_ned_m"] = tuple(
+                tuple(p) if isinstance(p, list) else p for p in kwargs["starts_ned_m"]
+            )
+        if isinstance(kwargs.get("traffic"), list):
+            kwargs["traffic"] = tuple(
+                TrafficSpec.from_mapping(t, f"{where}.traffic[{k}]") if isinstance(t, dict) else t
+                for k, t in enumerate(kwargs["traffic"])
+            )
         if isinstance(kwargs.get("airframe"), dict):
             kwargs["airframe"] = Airframe.from_mapping(kwargs["airframe"], f"{where}.airframe")
         if isinstance(kwargs.get("control_params"), dict):

@@ -126,6 +126,8 @@ class Emulator:
         self._owners: dict[int, EmulatedVehicle] = {}
         self._wake_r: socket.socket | None = None
         self._wake_w: socket.socket | None = None
+        self._traffic_epoch_s = self.config.traffic_epoch_s
+        self._traffic_next_s = 0.0
 
     # --- lifecycle -------------------------------------------------------------------------------
     def start(self) -> Emulator:
@@ -256,6 +258,21 @@ class Emulator:
                 self.advance(self.config.tick_s)
             else:
                 self._stop.wait(poll_s)
+
+    def set_traffic_epoch(self, t_s: float | None = None) -> float:
+        """Start traffic time at vehicle time ``t_s`` (default: now); returns it. Each target of
+        ``config.traffic`` waits at its first waypoint until ``epoch + start_time_s``."""
+        with self.lock:
+            epoch = self.time_s if t_s is None else float(t_s)
+            if not math.isfinite(epoch):
+                raise ValueError(f"set_traffic_epoch(t_s={t_s!r}): expected a finite time (s)")
+            self._traffic_epoch_s = epoch
+            return epoch
+
+    @property
+    def traffic_epoch_s(self) -> float:
+        """Vehicle time at which traffic time is zero (s)."""
+        return self._traffic_epoch_s
 
     # --- views -----------------------------------------------------------------------------------
     def connection_strings(self) -> list[str]:
@@ -444,8 +461,29 @@ class Emulator:
             v.step(steps)
         self._ticks += 1
         t = self._ticks * tick
+        # traffic first: a client that has a tick's telemetry has that tick's traffic too
+        if self.config.traffic and t + 1e-9 >= self._traffic_next_s:
+            self._publish_traffic(t)
         for v in vehicles:
             v.post_step(t)
+
+    def _publish_traffic(self, t: float) -> None:
+        """ADSB_VEHICLE of every target to every vehicle in receiver range, on all its links."""
+        cfg = self.config
+        period = 1.0 / cfg.traffic_hz
+        self._traffic_next_s = max(self._traffic_next_s + period, t)
+        rng = cfg.traffic_range_m
+        tt = t - self._traffic_epoch_s
+        for spec in cfg.traffic:
+            values = spec.adsb_values(tt, cfg.home)
+            n, e, _, _ = spec.state_at(tt)
+            for v in self.vehicles:
+                if math.isfinite(rng):
+                    vn, ve = v.shared_ne_m()
+                    if math.hypot(vn - n, ve - e) > rng:
+                        continue
+                for link in v.links:
+                    v.send(link, "ADSB_VEHICLE", values)
 
 
 def _client_string(link: Link, mavsdk: bool) -> str:

@@ -166,7 +166,7 @@ class Px4Flavour(Flavour):
                 (msg.afx, msg.afy, msg.afz),
                 msg.yaw,
                 msg.yaw_rate,
-                v.home,
+                v.origin,
             )
         if sp is None:
             v.counters.setpoints_rejected += 1

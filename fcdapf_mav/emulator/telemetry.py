@@ -82,6 +82,8 @@ class Snapshot:
     home_lat_e7: int = 0
     home_lon_e7: int = 0
     home_alt_m: float = 0.0
+    home_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Home in the local frame (m NED): zero when the local origin is the start point."""
     mav_type: int = 2
     autopilot: int = 12
     base_mode: int = 1
@@ -254,15 +256,25 @@ def enc_extended_sys_state(s: Snapshot) -> list:
     return [s.vtol_state, s.landed_state]
 
 
+EKF_READY_FLAGS = 0x37F
+"""ArduPilot EKF_STATUS_FLAGS once converged: attitude, velocity (horizontal, vertical), position
+(horizontal relative / absolute, vertical absolute / AGL), predicted horizontal positions."""
+EKF_UNINITIALIZED = 0x400
+
+
+def enc_ekf_status_report(s: Snapshot) -> list:
+    """EKF_STATUS_REPORT (193, ArduPilot): converged after boot; variances small and constant."""
+    flags = EKF_READY_FLAGS if s.gps_fix >= 3 else EKF_UNINITIALIZED
+    return [flags, 0.02, 0.02, 0.02, 0.01, 0.0, 0.0]
+
+
 def enc_home_position(s: Snapshot) -> list:
-    """HOME_POSITION (242): home is the vehicle's start point, the local origin."""
+    """HOME_POSITION (242): home is the vehicle's start point; x, y, z its local position."""
     return [
         s.home_lat_e7,
         s.home_lon_e7,
         int(s.home_alt_m * 1000.0),
-        0.0,
-        0.0,
-        0.0,
+        *s.home_ned_m,
         (1.0, 0.0, 0.0, 0.0),
         0.0,
         0.0,
@@ -307,6 +319,7 @@ STREAMS: tuple[StreamDef, ...] = (
     StreamDef("EXTENDED_SYS_STATE", enc_extended_sys_state, 5.0, 1.0),
     StreamDef("HOME_POSITION", enc_home_position, 0.5, 0.2),
     StreamDef("POSITION_TARGET_LOCAL_NED", enc_position_target_local_ned, 10.0, 4.0),
+    StreamDef("EKF_STATUS_REPORT", enc_ekf_status_report, 0.0, 2.0),
 )
 STREAMS_BY_ID: dict[int, StreamDef] = {packer(d.name).msgid: d for d in STREAMS}
 STREAMS_BY_NAME: dict[str, StreamDef] = {d.name: d for d in STREAMS}
@@ -314,7 +327,7 @@ STREAMS_BY_NAME: dict[str, StreamDef] = {d.name: d for d in STREAMS}
 # ArduPilot's REQUEST_DATA_STREAM groups (GCS_MAVLINK stream ids) -> messages they switch.
 AP_DATA_STREAM_GROUPS: dict[int, tuple[str, ...]] = {
     1: (),  # RAW_SENSORS: nothing emulated
-    2: ("SYS_STATUS", "GPS_RAW_INT", "POSITION_TARGET_LOCAL_NED"),  # EXTENDED_STATUS
+    2: ("SYS_STATUS", "GPS_RAW_INT", "POSITION_TARGET_LOCAL_NED", "EKF_STATUS_REPORT"),
     3: (),  # RC_CHANNELS
     6: ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"),  # POSITION
     10: ("ATTITUDE",),  # EXTRA1

@@ -130,12 +130,24 @@ class EmulatedVehicle:
         self.flavour = flavour
         self.links = links
         self.start_unix_s = start_unix_s
-        self.fleet = Fleet(
-            1, airframe=config.airframe, params=config.control_params, dt_s=config.dt_s
-        )
-        lat, lon, alt = ned_to_geodetic(0.0, index * config.spacing_m, 0.0, config.home)
+        start = config.start_ned_m(index)
+        lat, lon, alt = ned_to_geodetic(*start, config.home)
         self.home = GeoPoint(lat, lon, alt)
-        """This vehicle's home and local-frame origin (its start point)."""
+        """This vehicle's home: its start point (RTL target, HOME_POSITION)."""
+        shared = config.local_origin == "home"
+        self.origin = config.home if shared else self.home
+        """Origin of this vehicle's local frame (its EKF origin): LOCAL_POSITION_NED is relative
+        to it."""
+        self.home_local_ned_m = start if shared else (0.0, 0.0, 0.0)
+        """Home in the local frame (m NED)."""
+        self.fleet = Fleet(
+            1,
+            airframe=config.airframe,
+            params=config.control_params,
+            dt_s=config.dt_s,
+            pos_ned=[self.home_local_ned_m],
+            yaw_rad=[config.start_yaw(index)],
+        )
         overrides = dict(config.params)
         specs = flavour.param_specs(self.sysid)
         known = {s.name for s in specs} | set(self.fleet.param_names())
@@ -224,16 +236,24 @@ class EmulatedVehicle:
         return self.t_s >= self.cfg.boot_time_s
 
     def pos_ned(self) -> tuple[float, float, float]:
-        """Local NED position (m) relative to this vehicle's home."""
+        """Local NED position (m) relative to this vehicle's local origin."""
         x = self.fleet.state[0]
         return float(x[X]), float(x[X + 1]), float(x[X + 2])
+
+    def shared_ne_m(self) -> tuple[float, float]:
+        """Horizontal position (m) in the shared frame about ``config.home`` (traffic range)."""
+        x = self.fleet.state[0]
+        if self.cfg.local_origin == "home":
+            return float(x[X]), float(x[X + 1])
+        n0, e0, _ = self.cfg.start_ned_m(self.index)
+        return n0 + float(x[X]), e0 + float(x[X + 1])
 
     def heading_rad(self) -> float:
         """Yaw (rad)."""
         return float(self.fleet.state[0, PSI])
 
     def height_m(self) -> float:
-        """Height above home (m)."""
+        """Height above home (m): flat ground, so above the local origin too."""
         return -float(self.fleet.state[0, X + 2])
 
     # --- controller actions ---------------------------------------------------------------------
@@ -302,6 +322,9 @@ class EmulatedVehicle:
         """A client's mode request: the COMMAND_ACK result."""
         if mode is None or not self.flavour.can_enter(self, mode):
             return self.flavour.refuse_result
+        if mode.kind == ModeKind.SETPOINT and self.sysid in self.cfg.refuse_offboard:
+            log.info("vehicle %d: %s refused (config refuse_offboard)", self.sysid, mode.name)
+            return self.flavour.refuse_result
         self.enter_mode(mode)
         return MAV_RESULT_ACCEPTED
 
@@ -310,6 +333,11 @@ class EmulatedVehicle:
         if self.armed:
             return MAV_RESULT_ACCEPTED
         if not force and (not self.position_valid or not self.flavour.can_arm(self)):
+            return self.flavour.refuse_result
+        if not force and self.sysid in self.cfg.refuse_arm:
+            log.info(
+                "vehicle %d: arming refused: pre-arm check failed (config refuse_arm)", self.sysid
+            )
             return self.flavour.refuse_result
         self.fleet.arm(0)
         self.arm_t = self.t_s
@@ -401,11 +429,12 @@ class EmulatedVehicle:
         s.vn_m_s, s.ve_m_s, s.vd_m_s = row[VN], row[VN + 1], row[VN + 2]
         s.roll_rad, s.pitch_rad, s.yaw_rad = row[PHI], row[THETA], row[PSI]
         s.p_rad_s, s.q_rad_s, s.r_rad_s = row[9], row[10], row[11]
-        lat, lon, alt = ned_to_geodetic(s.north_m, s.east_m, s.down_m, self.home)
+        lat, lon, alt = ned_to_geodetic(s.north_m, s.east_m, s.down_m, self.origin)
         s.lat_e7, s.lon_e7, s.alt_amsl_m = round(lat * 1e7), round(lon * 1e7), alt
         s.home_lat_e7 = round(self.home.lat_deg * 1e7)
         s.home_lon_e7 = round(self.home.lon_deg * 1e7)
         s.home_alt_m = self.home.alt_m
+        s.home_ned_m = self.home_local_ned_m
         s.autopilot = self.flavour.autopilot
         armed = self.armed
         s.base_mode = 1 | (128 if armed else 0)

@@ -2,7 +2,7 @@
 
 Usage::
 
-    fcdapf-gcs --mission missions/v_formation.yaml [--speedup K] [--quiet | --verbose]
+    fcdapf-gcs --mission missions/v_formation.yaml [--speedup K] [--lockstep] [--quiet | --verbose]
     fcdapf-gcs --mission M --check          # validate only, contact nothing
     fcdapf-gcs export RUN_DIR_OR_TLOG [--mission M]
 
@@ -34,6 +34,12 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=1.0,
         help="vehicle seconds per wall second for the built-in emulator (default 1)",
+    )
+    p.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="built-in emulator only: the planning loop steps the emulator's clock "
+        "(deterministic, as fast as the machine allows; --speedup paces the other phases)",
     )
     p.add_argument("--run-dir", help="write the run here instead of <log.dir>/<timestamp>/")
     p.add_argument("--check", action="store_true", help="validate the mission and exit")
@@ -82,6 +88,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
 
+    if args.lockstep and not mission.uses_emulator:
+        print(
+            "fcdapf-gcs: --lockstep needs the built-in emulator (the mission names connections)",
+            file=sys.stderr,
+        )
+        return EXIT_INVALID
+
     from fcdapf_mav.gcs.runner import Runner
     from fcdapf_mav.gcs.status import StatusBoard
 
@@ -91,6 +104,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         speedup=args.speedup,
         run_dir=Path(args.run_dir) if args.run_dir else None,
         status=status,
+        lockstep=args.lockstep,
     )
 
     def on_signal(signum: int, frame: FrameType | None) -> None:

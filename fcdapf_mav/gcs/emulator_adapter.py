@@ -1,119 +1,258 @@
 """The one place where the ground station meets the built-in emulator (``fcdapf_mav.emulator``).
 
-The run needs from the emulator: N vehicles at the scenario's start positions (map frame, shared
-local origin at the mission's ``home``), PX4 or ArduPilot flavour, paced at ``speedup``, each
-vehicle sending to a loopback UDP port the ground station listens on (``udpin``), its simulated
-time, and the scenario's moving obstacles published as ADSB_VEHICLE with ICAO address
-``scenario_adapter.ADSB_ICAO_BASE + j``. Features the emulator does not offer yet raise
-:class:`EmulatorUnavailable` naming them.
+For a mission without connection strings the run starts the emulator in-process with:
+
+* one vehicle per scenario vehicle, system id ``i + 1``, standing at the scenario's start point
+  and reporting LOCAL_POSITION_NED in the map frame (``local_origin="home"``; the mission's
+  ``home`` is the map origin's geodetic position, PX4 SITL's default home if none);
+* PX4 flavour: each vehicle sending to its own loopback UDP port, which the ground station
+  listens on (``udpin:127.0.0.1:P``), as PX4 SITL's offboard link does; ArduPilot flavour: a TCP
+  server per vehicle (``tcp:127.0.0.1:P``), as ArduPilot SITL's SERIAL0;
+* the scenario's moving obstacles as ADSB_VEHICLE traffic (ICAO
+  ``scenario_adapter.ADSB_ICAO_BASE + j`` for moving obstacle ``j``, at flight altitude), waiting
+  at their first waypoint until :meth:`EmulatorHandle.start_world` (the planning start: the
+  scenario's ``t = 0``);
+* pacing at ``speedup`` x real time; the ground station's clock reads the emulator's vehicle
+  time, so every timeout, retry and rate of the ground station follows it.
+
+Test hooks (``refuse_arm``, ``refuse_offboard``, parameters, ...) pass through as
+``EmulatorConfig`` fields in ``options``.
+
+**Lockstep** (``lockstep=True``): the emulator runs on its manual clock. A :class:`Pacer` thread
+advances it tick by tick at ``speedup`` x real time while the vehicles connect, take off and land;
+during planning the runner owns time instead (:meth:`EmulatorHandle.take_time`): it advances the
+emulator one planning period, waits until every link has that instant's telemetry, plans, and waits
+until every vehicle has applied the new setpoint before advancing again - exactly the offline
+simulator's loop, over MAVLink, deterministic and as fast as the machine allows.
 """
 
 from __future__ import annotations
 
-import inspect
-import socket
-from dataclasses import dataclass
+import logging
+import threading
+from dataclasses import dataclass, field
 from typing import Any
 
-from fcdapf_mav.gcs.clock import Clock, ScaledClock, SourceClock
+import numpy as np
+
+from fcdapf_mav.gcs.clock import Clock, SourceClock
 from fcdapf_mav.gcs.errors import GcsError
+
+logger = logging.getLogger(__name__)
+
+TRAFFIC_WAIT_EPOCH_S = 1.0e9
+"""Traffic epoch before the planning start: far ahead, so every target waits at its first
+waypoint until :meth:`EmulatorHandle.start_world` moves the epoch to the planning start."""
 
 
 class EmulatorUnavailable(GcsError):
-    """The built-in emulator is missing, or lacks a feature this mission needs."""
+    """The built-in emulator cannot be started for this mission (import error, bad option)."""
+
+
+class Pacer:
+    """Advances a manual-clock emulator at ``speedup`` x real time until paused or stopped."""
+
+    def __init__(self, emulator: Any, speedup: float) -> None:
+        self.emulator = emulator
+        self.speedup = speedup
+        self._run = threading.Event()
+        self._stop = threading.Event()
+        self._idle = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def start(self) -> None:
+        """Start pacing (a thread)."""
+        self._run.set()
+        self._thread = threading.Thread(target=self._loop, name="emulator-pacer", daemon=True)
+        self._thread.start()
+
+    def _loop(self) -> None:
+        tick = self.emulator.config.tick_s
+        while not self._stop.is_set():
+            if not self._run.is_set():
+                self._idle.set()
+                self._run.wait(0.05)
+                continue
+            self._idle.clear()
+            if not self._run.is_set():
+                continue
+            try:
+                self.emulator.advance(tick)
+            except Exception:  # the emulator stopped under us (shutdown)
+                if not self._stop.is_set():
+                    logger.exception("emulator pacer")
+                break
+            self._stop.wait(tick / self.speedup)
+        self._idle.set()
+
+    def pause(self) -> None:
+        """Stop advancing; returns once no advance is in progress."""
+        self._run.clear()
+        if self._thread is not None and self._thread.is_alive():
+            self._idle.wait(5.0)
+
+    def resume(self) -> None:
+        """Advance again."""
+        self._run.set()
+
+    def stop(self) -> None:
+        """End the thread."""
+        self._stop.set()
+        self._run.set()
+        if self._thread is not None:
+            self._thread.join(5.0)
 
 
 @dataclass
 class EmulatorHandle:
-    """A running emulator: endpoints per vehicle (GCS side), sysids, clock, stop()."""
+    """A running emulator: GCS-side endpoints and system ids per vehicle, its clock, stop()."""
 
     emulator: Any
     connections: list[str]
     sysids: list[int]
     clock: Clock
     home: Any
+    """Geodetic position of the map origin (``fcdapf_mav.logs.frames.GeoPoint``)."""
+    pacer: Pacer | None = field(default=None)
+    """Lockstep only: advances the manual clock outside the planning phase."""
+
+    @property
+    def lockstep(self) -> bool:
+        """True when the runner steps the emulator's clock while planning."""
+        return self.pacer is not None
+
+    def start_world(self) -> float:
+        """Start the world's clock (moving obstacles leave their first waypoint); returns the
+        emulator's vehicle time of that instant (s)."""
+        return float(self.emulator.set_traffic_epoch())
+
+    def vehicle_time_s(self) -> float:
+        """The emulator's vehicle time (s since it started)."""
+        return float(self.emulator.time_s)
+
+    def take_time(self) -> None:
+        """Lockstep: the caller advances the clock from now on (see :meth:`advance`)."""
+        if self.pacer is not None:
+            self.pacer.pause()
+
+    def release_time(self) -> None:
+        """Lockstep: the pacer advances the clock again."""
+        if self.pacer is not None:
+            self.pacer.resume()
+
+    def advance(self, seconds: float) -> float:
+        """Lockstep: run ``seconds`` of vehicle time now; returns the new vehicle time (s)."""
+        return float(self.emulator.advance(seconds))
+
+    def setpoint_applied(self, i: int, t_s: float, pos_ned_m: np.ndarray) -> bool:
+        """Whether vehicle ``i`` applied a position setpoint ``pos_ned_m`` at or after its
+        vehicle time ``t_s`` (lockstep handshake; float32 precision on the wire)."""
+
+        def check(emu: Any) -> bool:
+            v = emu.vehicles[i]
+            sp = v.setpoint
+            if sp is None or sp.pos_ned is None or v.setpoint_t < t_s - 1e-9:
+                return False
+            return bool(np.allclose(sp.pos_ned, pos_ned_m, atol=1e-3))
+
+        return bool(self.emulator.call(check))
 
     def stop(self) -> None:
-        """Stop the emulator (idempotent on its side)."""
+        """Stop the pacer and the emulator (idempotent on its side)."""
+        if self.pacer is not None:
+            self.pacer.stop()
         self.emulator.stop()
 
 
-def _free_udp_ports(n: int, host: str = "127.0.0.1") -> list[int]:
-    socks = []
+def emulator_config(mission: Any, speedup: float, **options: Any) -> Any:
+    """The ``EmulatorConfig`` that flies ``mission`` (opens nothing)."""
     try:
-        for _ in range(n):
-            s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            s.bind((host, 0))
-            socks.append(s)
-        return [s.getsockname()[1] for s in socks]
-    finally:
-        for s in socks:
-            s.close()
-
-
-def start(mission: Any, speedup: float, **options: Any) -> EmulatorHandle:
-    """Start the in-process emulator for ``mission``; returns its handle."""
-    try:
-        from fcdapf_mav.emulator import Emulator
-        from fcdapf_mav.emulator.config import EmulatorConfig
+        from fcdapf_mav.emulator.config import PX4_SITL_HOME, EmulatorConfig
+        from fcdapf_mav.emulator.errors import EmulatorConfigError
         from fcdapf_mav.emulator.geo import GeoPoint as EmuGeo
-    except ImportError as exc:
+        from fcdapf_mav.emulator.harness import free_udp_ports
+        from fcdapf_mav.emulator.traffic import TrafficSpec
+    except ImportError as exc:  # pragma: no cover - the emulator ships with the package
         raise EmulatorUnavailable(
             f"the built-in emulator cannot be imported ({exc}); give every "
             "vehicle a connection to fly external vehicles"
         ) from exc
+    from fcdapf_mav.gcs.scenario_adapter import ADSB_ICAO_BASE
+
     sc = mission.scenario
     n = sc.n
-    ports = _free_udp_ports(n)
-    fields = set(inspect.signature(EmulatorConfig).parameters)
+    h = mission.home
+    home = PX4_SITL_HOME if h is None else EmuGeo(h.lat_deg, h.lon_deg, h.alt_m)
+    alt = float(sc.world.altitude_m)
+    traffic = tuple(
+        TrafficSpec(
+            icao=ADSB_ICAO_BASE + j,
+            waypoints_ne_m=tuple((float(p[0]), float(p[1])) for p in ob.waypoints_ne_m),
+            speed_m_s=float(ob.speed_m_s),
+            down_m=-alt,
+            start_time_s=float(ob.start_time_s),
+            loop=bool(ob.loop),
+        )
+        for j, ob in enumerate(sc.world.moving.obstacles)
+    )
     kwargs: dict[str, Any] = {
         "n_vehicles": n,
         "autopilot": mission.emulator_autopilot,
         "speedup": speedup,
-        "remote_ports": tuple(ports),
-        "local_port_base": 0,
+        "home": home,
+        "starts_ned_m": tuple((float(p[0]), float(p[1]), 0.0) for p in sc.starts_ne_m),
+        "local_origin": "home",
+        "traffic": traffic,
+        "traffic_epoch_s": TRAFFIC_WAIT_EPOCH_S,
     }
-    if mission.home is not None:
-        h = mission.home
-        kwargs["home"] = EmuGeo(h.lat_deg, h.lon_deg, h.alt_m)
-    wanted = {
-        "starts_ne_m": [tuple(map(float, p)) for p in sc.starts_ne_m],
-        "moving_obstacles": sc.world.moving.obstacles,
-    }
-    missing = [k for k in ("starts_ne_m",) if k not in fields]
-    if missing:
-        raise EmulatorUnavailable(
-            "EmulatorConfig lacks " + ", ".join(missing) + ": the vehicles must start at the "
-            "scenario's start positions (map frame)"
-        )
-    for k, v in wanted.items():
-        if k in fields:
-            kwargs[k] = v
-    if len(sc.world.moving) and "moving_obstacles" not in fields:
-        raise EmulatorUnavailable(
-            "EmulatorConfig lacks moving_obstacles (published as "
-            "ADSB_VEHICLE): this mission has moving obstacles"
-        )
-    kwargs.update({k: v for k, v in options.items() if k in fields})
-    emu = Emulator(EmulatorConfig(**kwargs))
-    emu.start()
-    t_fn = getattr(emu, "now_s", None) or getattr(emu, "t_s", None)
-    clock: Clock
-    if callable(t_fn):
-        clock = SourceClock(t_fn, speedup)
-    elif isinstance(t_fn, float):
-        clock = SourceClock(lambda: float(emu.t_s), speedup)
+    if mission.emulator_autopilot == "px4":
+        # PX4 SITL's offboard link: the vehicle sends to a UDP port the ground station binds
+        kwargs.update(remote_ports=tuple(free_udp_ports(n)), local_port_base=0)
     else:
-        clock = ScaledClock(speedup)
+        # ArduPilot SITL's SERIAL0: a TCP server per instance, on a port the OS picks
+        kwargs.update(base_port=0, udp_out_base=None)
+    kwargs.update(options)
+    try:
+        return EmulatorConfig(**kwargs)
+    except (EmulatorConfigError, TypeError) as exc:
+        raise EmulatorUnavailable(f"cannot configure the built-in emulator: {exc}") from exc
+
+
+def start(mission: Any, speedup: float, lockstep: bool = False, **options: Any) -> EmulatorHandle:
+    """Start the in-process emulator for ``mission``; returns its handle.
+
+    ``options`` are extra ``EmulatorConfig`` fields (e.g. ``refuse_arm=(2,)`` in tests).
+    """
+    from fcdapf_mav.emulator import Emulator
+    from fcdapf_mav.logs.frames import GeoPoint
+
+    if lockstep:
+        options = {**options, "clock": "manual"}
+    cfg = emulator_config(mission, speedup, **options)
+    emu = Emulator(cfg)
+    emu.start()
+    pacer = None
+    if lockstep:
+        pacer = Pacer(emu, speedup)
+        pacer.start()
+    connections = emu.connection_strings()
+    logger.info(
+        "built-in emulator: %d %s vehicles at %gx: %s",
+        cfg.n_vehicles,
+        cfg.autopilot,
+        cfg.speedup,
+        ", ".join(connections),
+    )
     return EmulatorHandle(
         emulator=emu,
-        connections=[f"udpin:127.0.0.1:{p}" for p in ports],
-        sysids=[i + 1 for i in range(n)],
-        clock=clock,
-        home=mission.home,
+        connections=connections,
+        sysids=[i + 1 for i in range(cfg.n_vehicles)],
+        clock=SourceClock(lambda: float(emu.time_s), speedup),
+        home=mission.home or GeoPoint(cfg.home.lat_deg, cfg.home.lon_deg, cfg.home.alt_m),
+        pacer=pacer,
     )
 
 
 def mavsdk_connection(handle: EmulatorHandle, i: int) -> str:
     """The MAVSDK URL of vehicle ``i``'s endpoint."""
-    return handle.connections[i].replace("udpin:", "udpin://", 1)
+    return str(handle.emulator.mavsdk_urls()[i])

@@ -405,7 +405,7 @@ def parse_mission(doc: Any, source: str = "<mission>", base_dir: Path | None = N
             tel[str(msg_name)] = tr.number(str(msg_name), lo=0.0, hi=500.0)
     rates = Rates(
         setpoint_hz=rr.number("setpoint_hz", 20.0, lo=2.0, hi=200.0),
-        plan_hz=rr.number("plan_hz", 20.0, lo=0.5, hi=200.0),
+        plan_hz=rr.number("plan_hz", 20.0, lo=1.0, hi=200.0),
         heartbeat_hz=rr.number("heartbeat_hz", 1.0, lo=0.2, hi=10.0),
         status_hz=rr.number("status_hz", 2.0, lo=0.1, hi=50.0),
         telemetry_hz=tel,
@@ -416,6 +416,21 @@ def parse_mission(doc: Any, source: str = "<mission>", base_dir: Path | None = N
             rates.setpoint_hz,
             ">= 20 Hz (PX4 offboard proof of life needs > 2 Hz; MAVSDK streams 20 Hz)",
         )
+    if rates.plan_hz < 20.0:
+        raise rr.err(
+            "plan_hz",
+            rates.plan_hz,
+            ">= 20 Hz (telemetry -> planner -> setpoints at 20 Hz or more)",
+        )
+    explicit = scenario_adapter.explicit_planner_period_s(r.raw("scenario"), base_dir)
+    if explicit is not None and not math.isclose(explicit, 1.0 / rates.plan_hz, rel_tol=1e-9):
+        raise rr.err(
+            "plan_hz",
+            rates.plan_hz,
+            f"1 / scenario.algorithm.params.planner_period_s = {1.0 / explicit:g} Hz (the "
+            "planner's period is the planning loop's; set one of them only)",
+        )
+    scenario = scenario_adapter.with_planner_period(scenario, 1.0 / rates.plan_hz)
     tol = r.sub("tolerances", ("formation_m", "settle_speed_m_s", "dwell_s"))
     met = scenario.metrics
     tolerance_m = tol.number("formation_m", met.tolerance_m, lo=0.0, lo_open=True)
@@ -448,6 +463,16 @@ def parse_mission(doc: Any, source: str = "<mission>", base_dir: Path | None = N
             raise MissionError(
                 "gcs.sysid", gcs_sysid, f"a system id different from vehicle {v.name}'s", source
             )
+    if all(v.connection is None for v in vehicles):
+        for k, v in enumerate(vehicles):
+            if v.sysid is not None and v.sysid != k + 1:
+                raise MissionError(
+                    f"vehicles[{k}].sysid",
+                    v.sysid,
+                    f"{k + 1} or none: the built-in emulator gives scenario vehicle {k} "
+                    f"({v.name}) system id {k + 1}",
+                    source,
+                )
     em = r.sub("emulator", ("autopilot",))
     emulator_autopilot = em.choice(
         "autopilot", ("px4", "ardupilot"), autopilot if autopilot != "auto" else "px4"

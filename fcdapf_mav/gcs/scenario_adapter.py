@@ -15,11 +15,13 @@ the ground station observes them only as ADSB_VEHICLE traffic, whose ICAO addres
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 ADSB_ICAO_BASE = 0xFCD000
 """ICAO address of moving obstacle 0 as published by the emulator (j-th: base + j)."""
@@ -66,6 +68,43 @@ def load(raw: Any, key: str, source: str, base_dir: Path | None) -> Any:
             key, "<scenario>", f"a scenario the planner accepts ({exc})", source
         ) from None
     raise MissionError(key, raw, "a scenario file name or an inline scenario mapping", source)
+
+
+def explicit_planner_period_s(raw: Any, base_dir: Path | None) -> float | None:
+    """``algorithm.params.planner_period_s`` as written in the mission's scenario (inline or
+    file), or None when the scenario leaves it to the default. Call after :func:`load`."""
+    doc = raw
+    if isinstance(raw, str):
+        path = Path(raw)
+        if not path.is_absolute() and base_dir is not None:
+            path = base_dir / path
+        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+    try:
+        value = doc["algorithm"]["params"]["planner_period_s"]
+    except (KeyError, TypeError):
+        return None
+    return float(value)
+
+
+def with_planner_period(scenario: Any, period_s: float) -> Any:
+    """The scenario with the planner ticking every ``period_s`` (the ground station's planning
+    period); the offline-simulator step is shrunk to a divisor of it if needed."""
+    from dataclasses import replace
+
+    params = replace(scenario.params, planner_period_s=period_s)
+    dt = float(scenario.sim.dt_s)
+    ratio = period_s / dt
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        first = max(1, math.ceil(ratio - 1e-9))
+        # prefer a step the 12-state model can take (a multiple of its 2 ms physics step)
+        steps = [k for k in range(first, first + 64) if _is_multiple(period_s / k, 0.002)]
+        dt = period_s / (steps[0] if steps else first)
+    return replace(scenario, params=params, sim=replace(scenario.sim, dt_s=dt))
+
+
+def _is_multiple(x: float, step: float) -> bool:
+    k = round(x / step)
+    return k >= 1 and abs(k * step - x) <= 1e-9
 
 
 def check_reachable(scenario: Any, key: str, source: str) -> None:

@@ -44,6 +44,8 @@ class VehicleState:
     pos_ned_m: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
     vel_ned_m_s: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
     local_t_s: float = math.nan
+    local_boot_ms: int = -1
+    """``time_boot_ms`` of the latest LOCAL_POSITION_NED (the vehicle's clock)."""
     att_rad: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
     lat_deg: float = math.nan
     lon_deg: float = math.nan
@@ -123,7 +125,12 @@ def decode_into(
         )
     if mtype == "LOCAL_POSITION_NED":
         pos = np.array([msg.x + frame_offset_ne_m[0], msg.y + frame_offset_ne_m[1], msg.z])
-        return s.with_(pos_ned_m=pos, vel_ned_m_s=np.array([msg.vx, msg.vy, msg.vz]), local_t_s=t_s)
+        return s.with_(
+            pos_ned_m=pos,
+            vel_ned_m_s=np.array([msg.vx, msg.vy, msg.vz]),
+            local_t_s=t_s,
+            local_boot_ms=int(msg.time_boot_ms),
+        )
     if mtype == "ATTITUDE":
         return s.with_(att_rad=np.array([msg.roll, msg.pitch, msg.yaw]))
     if mtype == "GLOBAL_POSITION_INT":

@@ -1,8 +1,12 @@
-"""Test helpers for the ground station: a scripted MAVLink vehicle on a real loopback UDP socket.
+"""Test helpers for the ground station.
 
-The scripted vehicle is not an emulator (that is ``fcdapf_mav.emulator``): it answers exactly as
-told, so protocol transcripts (retries, refusals with a given MAV_RESULT, lost acks) can be tested
-without flight dynamics. Its clock is the wall clock; the link under test uses ``ScaledClock(1)``.
+* :class:`Flights` (fixture ``flights``): missions flown end to end by the real runner against the
+  real built-in emulator over loopback UDP, sped up ``SPEEDUP`` times, each flown once per test
+  session and shared by the tests that check different things about the same run.
+* :class:`ScriptedVehicle` (fixture ``scripted``): a scripted MAVLink peer on a real loopback UDP
+  socket, kept only for protocol transcripts the emulator cannot produce on demand - acks that
+  get lost, or a chosen MAV_RESULT for any command. It has no flight dynamics; its clock is the
+  wall clock and the link under test uses ``ScaledClock(1)``.
 """
 
 from __future__ import annotations
@@ -12,9 +16,111 @@ import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
 
 import pytest
+import yaml
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from fcdapf_mav.gcs.mission import Mission, parse_mission
+from fcdapf_mav.gcs.runner import Runner, RunResult
+from fcdapf_mav.gcs.status import StatusBoard
+
+MISSIONS = Path(__file__).resolve().parents[2] / "missions"
+SPEEDUP = 8.0
+"""Vehicle seconds per wall second of the wall-clock runs (the in-process emulator and ground
+station share one interpreter; about 10x is where it stops keeping up on 2 cores)."""
+LOCKSTEP_PACE = 12.0
+"""Lockstep runs: pace of the connect / take-off / landing phases (planning runs as fast as the
+lockstep round trips allow)."""
+FORMATION_TIMEOUT_S = 60.0
+"""Vehicle seconds the test runs allow to reach formation (the offline simulator needs 15-35)."""
+
+
+def mission_doc(name: str, algorithm: str | None = None, **changes: Any) -> dict[str, Any]:
+    """A shipped mission as a mapping: the algorithm set, the formation timeout shortened,
+    top-level keys replaced by ``changes``."""
+    doc = yaml.safe_load((MISSIONS / name).read_text())
+    if algorithm is not None:
+        doc["scenario"]["algorithm"]["name"] = algorithm
+    doc.setdefault("timeouts", {})["formation_s"] = FORMATION_TIMEOUT_S
+    doc.update(changes)
+    return doc
+
+
+def load(doc: dict[str, Any], log_dir: Path) -> Mission:
+    """Validate ``doc`` with its log folder set to ``log_dir``."""
+    doc = dict(doc, log={"dir": str(log_dir)})
+    return parse_mission(doc, str(MISSIONS / "test.yaml"), MISSIONS)
+
+
+class PhaseWatch(StatusBoard):
+    """A quiet status board that sets :attr:`planning` when the planning loop first reports."""
+
+    def __init__(self) -> None:
+        super().__init__(quiet=True)
+        self.planning = threading.Event()
+
+    def update(self, phase: str, t_s: float, rows: Any, in_formation: int) -> None:
+        if phase == "plan":
+            self.planning.set()
+
+
+@dataclass
+class Flight:
+    """One end-to-end run and the emulator's view of its vehicles after it."""
+
+    mission: Mission
+    runner: Runner
+    result: RunResult
+    statuses: list[Any]
+    """``emulator.vehicle_status(i)`` of every vehicle once the run was over."""
+
+
+def fly(
+    mission: Mission, speedup: float = SPEEDUP, lockstep: bool = False, **emulator_options: Any
+) -> Flight:
+    """Fly ``mission`` against the built-in emulator (``emulator_options``: EmulatorConfig)."""
+    runner = Runner(
+        mission,
+        speedup=speedup,
+        emulator_options=emulator_options,
+        record_setpoint_times=True,
+        lockstep=lockstep,
+    )
+    result = runner.run()
+    emu = runner.emulator.emulator
+    statuses = [emu.vehicle_status(i) for i in range(len(mission.vehicles))]
+    return Flight(mission, runner, result, statuses)
+
+
+class Flights:
+    """Missions flown once per session: ``get("v_formation.yaml", "fcdapf", lockstep=True)``.
+
+    Lockstep runs (the runner steps the emulator's clock while planning) are deterministic and
+    compare with the offline simulator; wall-clock runs at ``SPEEDUP`` are what the CLI does.
+    """
+
+    def __init__(self, base: Path) -> None:
+        self.base = base
+        self._done: dict[tuple[str, str, bool], Flight] = {}
+
+    def get(self, name: str, algorithm: str, lockstep: bool) -> Flight:
+        key = (name, algorithm, lockstep)
+        if key not in self._done:
+            mode = "lockstep" if lockstep else "wall"
+            log_dir = self.base / f"{Path(name).stem}-{algorithm}-{mode}"
+            mission = load(mission_doc(name, algorithm), log_dir)
+            pace = LOCKSTEP_PACE if lockstep else SPEEDUP
+            self._done[key] = fly(mission, pace, lockstep)
+        return self._done[key]
+
+
+@pytest.fixture(scope="session")
+def flights(tmp_path_factory: pytest.TempPathFactory) -> Flights:
+    return Flights(tmp_path_factory.mktemp("flights"))
+
 
 PX4_LOITER = (4 << 16) | (3 << 24)
 PX4_OFFBOARD = 6 << 16

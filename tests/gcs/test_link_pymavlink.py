@@ -1,4 +1,10 @@
-"""Protocol transcripts of the pymavlink link against a scripted vehicle on real loopback UDP."""
+"""Protocol transcripts of the pymavlink link against a scripted vehicle on real loopback UDP.
+
+A scripted peer (``conftest.ScriptedVehicle``), not the emulator, because these transcripts need
+answers the emulator does not give on demand: acks that get lost, a chosen MAV_RESULT for any
+command. Everything the emulator can produce is tested against it (test_experiments.py,
+test_flight_record.py, test_stops.py).
+"""
 
 from __future__ import annotations
 

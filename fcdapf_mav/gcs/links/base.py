@@ -15,15 +15,21 @@ from fcdapf_mav.gcs.telemetry import VehicleState
 from fcdapf_mav.logs.tlog import TlogWriter
 
 DEFAULT_TELEMETRY_HZ = {
-    "LOCAL_POSITION_NED": 30.0,
+    "LOCAL_POSITION_NED": 50.0,
     "ATTITUDE": 20.0,
     "GLOBAL_POSITION_INT": 10.0,
     "SYS_STATUS": 2.0,
     "EXTENDED_SYS_STATE": 5.0,
     "GPS_RAW_INT": 2.0,
     "BATTERY_STATUS": 1.0,
+    "ATTITUDE_QUATERNION": 0.0,
+    "ALTITUDE": 0.0,
+    "VFR_HUD": 0.0,
 }
-"""Telemetry the ground station asks for with SET_MESSAGE_INTERVAL (Hz)."""
+"""Telemetry the ground station asks for with SET_MESSAGE_INTERVAL (Hz; position at 50 Hz so the
+20 Hz planner never sees one older than 20 ms; 0 = stop the stream:
+PX4's onboard link sends ATTITUDE_QUATERNION at 50 Hz, ALTITUDE at 10 Hz and VFR_HUD at 4 Hz,
+none of which the ground station reads)."""
 
 
 @dataclass(frozen=True)

@@ -14,6 +14,7 @@ import logging
 import math
 import select
 import threading
+import time
 from typing import Any
 
 import numpy as np
@@ -37,6 +38,8 @@ from fcdapf_mav.logs.tlog import TlogWriter
 logger = logging.getLogger(__name__)
 
 MAV_RESULT_ACCEPTED = 0
+PUSH_SLACK = 1.25
+"""After a pushed setpoint the stream waits this many periods before re-sending on its own."""
 MAV_RESULT_IN_PROGRESS = 5
 TIME_STAMPED = ("LOCAL_POSITION_NED", "ATTITUDE", "GLOBAL_POSITION_INT", "SYS_STATUS")
 
@@ -71,6 +74,8 @@ class PymavlinkLink:
         self._sysid: int | None = config.sysid
         self._setpoint: Setpoint | None = None
         self._streaming = False
+        self._sp_lock = threading.Lock()
+        self._next_sp_s = -math.inf
         self._acks: dict[int, list[tuple[int, float]]] = {}
         self._params: dict[str, float] = {}
         self._traffic: dict[int, tuple[float, float, float, float]] = {}
@@ -79,6 +84,7 @@ class PymavlinkLink:
         self.setpoints_refused = 0
         self.last_refusal = ""
         self.setpoint_times_s: list[float] = []
+        self.setpoint_wall_s: list[float] = []
         self.record_setpoint_times = False
 
     # ----------------------------------------------------------------- lifecycle
@@ -142,9 +148,7 @@ class PymavlinkLink:
     # ----------------------------------------------------------------- thread
     def _run(self) -> None:
         period_hb = 1.0 / self.config.heartbeat_hz
-        period_sp = 1.0 / self.config.setpoint_hz
         next_hb = self.clock.now_s()
-        next_sp = next_hb
         fd = self._conn.fd if getattr(self._conn, "fd", None) is not None else None
         while not self._stop.is_set():
             now = self.clock.now_s()
@@ -153,10 +157,9 @@ class PymavlinkLink:
                     self._send(codec.gcs_heartbeat(self._mav))
                     next_hb = max(next_hb + period_hb, now)
                     self._check_link(now)
-                if self._streaming and now >= next_sp:
-                    self._send_setpoint(now)
-                    next_sp = next_sp + period_sp if next_sp + period_sp > now else now + period_sp
-                due = min(next_hb, next_sp) if self._streaming else next_hb
+                if self._streaming and now >= self._next_sp_s:
+                    self._stream_setpoint(now, pushed=False)
+                due = min(next_hb, self._next_sp_s) if self._streaming else next_hb
                 wait = wall_wait_s(self.clock, due - self.clock.now_s(), cap_s=0.02)
                 if fd is not None:
                     readable, _, _ = select.select([fd], [], [], wait)
@@ -246,7 +249,8 @@ class PymavlinkLink:
                 "%s: link lost (no heartbeat for %.1f s)", self.config.name, now - s.heartbeat_t_s
             )
 
-    def _send(self, msg: Any) -> None:
+    def _send(self, msg: Any, t_s: float | None = None) -> None:
+        """Pack, send and log ``msg`` (logged at vehicle time ``t_s``, default now)."""
         conn = self._conn
         if conn is None:
             return
@@ -254,7 +258,14 @@ class PymavlinkLink:
             buf = msg.pack(self._mav)
             conn.write(buf)
             if self.tlog is not None:
-                self.tlog.write(buf, self.clock.now_s())
+                self.tlog.write(buf, self.clock.now_s() if t_s is None else t_s)
+
+    def _stream_setpoint(self, now: float, pushed: bool) -> None:
+        """Send the latest setpoint and re-arm the stream's deadline (see :meth:`set_setpoint`)."""
+        with self._sp_lock:
+            self._send_setpoint(now)
+            period = 1.0 / self.config.setpoint_hz
+            self._next_sp_s = now + period * (PUSH_SLACK if pushed else 1.0)
 
     def _send_setpoint(self, now: float) -> None:
         sp = self._setpoint
@@ -265,11 +276,13 @@ class PymavlinkLink:
         self._send(
             codec.position_target(
                 self._mav, self._sysid, int(now * 1000), local, sp.vel_ned_m_s, sp.yaw_rad
-            )
+            ),
+            now,
         )
         self.setpoints_sent += 1
         if self.record_setpoint_times:
             self.setpoint_times_s.append(now)
+            self.setpoint_wall_s.append(time.monotonic())
 
     # ----------------------------------------------------------------- state and waits
     def state(self) -> VehicleState:
@@ -473,7 +486,14 @@ class PymavlinkLink:
         self.set_mode(d.offboard, timeout_s)
 
     def set_setpoint(self, sp: Setpoint) -> str:
-        """Replace the streamed setpoint unless the guard refuses it (then keep the old one)."""
+        """Replace the streamed setpoint unless the guard refuses it (then keep the old one).
+
+        While streaming, the new setpoint is also sent at once (no wait for the next stream slot,
+        so the vehicle acts on a plan without up to one period of delay) and the stream's next
+        deadline moves to ``PUSH_SLACK`` periods later: a planner pushing at the stream rate is
+        never preceded by a duplicate, and if it stalls the link thread re-sends the latest
+        setpoint on its own.
+        """
         why = self.guard.check(sp.pos_ned_m)
         if why:
             self.setpoints_refused += 1
@@ -481,6 +501,8 @@ class PymavlinkLink:
             logger.warning("%s: setpoint refused: %s", self.config.name, why)
             return why
         self._setpoint = sp
+        if self._streaming and self._conn is not None:
+            self._stream_setpoint(self.clock.now_s(), pushed=True)
         return ""
 
     @property
