@@ -22,7 +22,7 @@ trap cleanup INT TERM EXIT
 for ((i = 0; i < N; i++)); do
   read -r north east <<<"${STARTS[$((i % 3))]}"
   read -r lat lon < <("$PY" -c "
-from fcdapf_mav.logs.frames import GeoPoint, ned_to_geo
+from fcdapf_mav.geo import GeoPoint, ned_to_geo
 la, lo, _ = ned_to_geo(GeoPoint($HOME_LAT, $HOME_LON, $HOME_ALT), [$north, $east, 0.0])
 print(f'{float(la):.7f} {float(lo):.7f}')")
   work="$BUILD/instance_$i"

@@ -14,8 +14,8 @@ from fcdapf_mav.emulator.errors import (
     EmulatorIOError,
     EmulatorStateError,
 )
-from fcdapf_mav.emulator.geo import GeoPoint
 from fcdapf_mav.emulator.harness import EmulatedVehicles, emulated_vehicles
+from fcdapf_mav.geo import GeoPoint
 
 __all__ = [
     "EmulatedVehicles",

@@ -22,8 +22,8 @@ from typing import Any, Literal
 
 from fcdapf_mav.control.params import ControlParams
 from fcdapf_mav.emulator.errors import EmulatorConfigError
-from fcdapf_mav.emulator.geo import GeoPoint
 from fcdapf_mav.emulator.traffic import TrafficSpec
+from fcdapf_mav.geo import GeoPoint
 from fcdapf_mav.model.airframe import Airframe
 
 Autopilot = Literal["px4", "ardupilot"]

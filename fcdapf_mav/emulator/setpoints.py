@@ -22,7 +22,7 @@ from fcdapf_mav.control.api import (
     SP_YAW,
     SP_YAW_RATE,
 )
-from fcdapf_mav.emulator.geo import GeoPoint, geodetic_to_ned
+from fcdapf_mav.geo import GeoPoint, geodetic_to_ned
 
 TM_POS = 0x007
 TM_VEL = 0x038

@@ -18,7 +18,7 @@ import math
 from dataclasses import dataclass
 
 from fcdapf_mav.emulator.errors import EmulatorConfigError
-from fcdapf_mav.emulator.geo import GeoPoint, ned_to_geodetic
+from fcdapf_mav.geo import GeoPoint, ned_to_geodetic
 
 ADSB_FLAGS_VALID_COORDS = 0x01
 ADSB_FLAGS_VALID_ALTITUDE = 0x02

@@ -39,11 +39,11 @@ from fcdapf_mav.emulator.flavour import (
     MAV_RESULT_UNSUPPORTED,
     Flavour,
 )
-from fcdapf_mav.emulator.geo import GeoPoint, ned_to_geodetic
 from fcdapf_mav.emulator.link import Link
 from fcdapf_mav.emulator.modes import FlightMode, ModeKind
 from fcdapf_mav.emulator.params import ParamSetError, ParamTable
 from fcdapf_mav.emulator.setpoints import Setpoint
+from fcdapf_mav.geo import GeoPoint, ned_to_geodetic
 from fcdapf_mav.state import PHI, PSI, THETA, VN, X
 
 log = logging.getLogger(__name__)

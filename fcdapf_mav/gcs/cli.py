@@ -27,7 +27,14 @@ EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 def build_parser() -> argparse.ArgumentParser:
     """Argument parser of the flying command."""
-    p = argparse.ArgumentParser(prog="fcdapf-gcs", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(
+        prog="fcdapf-gcs",
+        description="Fly a mission file: plan the formation and stream offboard setpoints over "
+        "MAVLink (the built-in emulator when the mission names no connections).",
+        epilog="Also: 'fcdapf-gcs export RUN_DIR_OR_TLOG [--mission M]' rebuilds CSV, summary "
+        "and plot from a .tlog. Exit codes: 0 flown, 1 stopped early (the message names the "
+        "vehicle and why), 2 invalid mission or arguments, 130 interrupted.",
+    )
     p.add_argument("--mission", required=True, help="mission YAML file")
     p.add_argument(
         "--speedup",

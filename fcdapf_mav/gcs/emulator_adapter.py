@@ -112,7 +112,7 @@ class EmulatorHandle:
     sysids: list[int]
     clock: Clock
     home: Any
-    """Geodetic position of the map origin (``fcdapf_mav.logs.frames.GeoPoint``)."""
+    """Geodetic position of the map origin (``fcdapf_mav.geo.GeoPoint``)."""
     pacer: Pacer | None = field(default=None)
     """Lockstep only: advances the manual clock outside the planning phase."""
 
@@ -169,7 +169,6 @@ def emulator_config(mission: Any, speedup: float, **options: Any) -> Any:
     try:
         from fcdapf_mav.emulator.config import PX4_SITL_HOME, EmulatorConfig
         from fcdapf_mav.emulator.errors import EmulatorConfigError
-        from fcdapf_mav.emulator.geo import GeoPoint as EmuGeo
         from fcdapf_mav.emulator.harness import free_udp_ports
         from fcdapf_mav.emulator.traffic import TrafficSpec
     except ImportError as exc:  # pragma: no cover - the emulator ships with the package
@@ -181,8 +180,7 @@ def emulator_config(mission: Any, speedup: float, **options: Any) -> Any:
 
     sc = mission.scenario
     n = sc.n
-    h = mission.home
-    home = PX4_SITL_HOME if h is None else EmuGeo(h.lat_deg, h.lon_deg, h.alt_m)
+    home = PX4_SITL_HOME if mission.home is None else mission.home
     alt = float(sc.world.altitude_m)
     traffic = tuple(
         TrafficSpec(
@@ -224,7 +222,6 @@ def start(mission: Any, speedup: float, lockstep: bool = False, **options: Any) 
     ``options`` are extra ``EmulatorConfig`` fields (e.g. ``refuse_arm=(2,)`` in tests).
     """
     from fcdapf_mav.emulator import Emulator
-    from fcdapf_mav.logs.frames import GeoPoint
 
     if lockstep:
         options = {**options, "clock": "manual"}
@@ -248,7 +245,7 @@ def start(mission: Any, speedup: float, lockstep: bool = False, **options: Any) 
         connections=connections,
         sysids=[i + 1 for i in range(cfg.n_vehicles)],
         clock=SourceClock(lambda: float(emu.time_s), speedup),
-        home=mission.home or GeoPoint(cfg.home.lat_deg, cfg.home.lon_deg, cfg.home.alt_m),
+        home=mission.home or cfg.home,
         pacer=pacer,
     )
 

@@ -480,12 +480,15 @@ def parse_mission(doc: Any, source: str = "<mission>", base_dir: Path | None = N
     home = None
     if r.raw("home", None) is not None:
         hr = r.sub("home", ("lat_deg", "lon_deg", "alt_m"))
-        from fcdapf_mav.logs.frames import GeoPoint
+        from fcdapf_mav.geo import MAX_ALT_M, MIN_ALT_M, GeoPoint
 
+        lat_deg = hr.number("lat_deg", lo=-90, hi=90)
+        if abs(lat_deg) == 90:
+            raise hr.err("lat_deg", lat_deg, "a latitude in (-90, 90) (not a pole)")
         home = GeoPoint(
-            hr.number("lat_deg", lo=-90, hi=90),
+            lat_deg,
             hr.number("lon_deg", lo=-180, hi=180),
-            hr.number("alt_m", 0.0),
+            hr.number("alt_m", 0.0, lo=MIN_ALT_M, hi=MAX_ALT_M),
         )
     lg = r.sub("log", ("dir",))
     log_dir = Path(lg.string("dir", "runs"))

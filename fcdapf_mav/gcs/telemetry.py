@@ -6,12 +6,15 @@ Positions are map-frame NED metres: the link subtracts nothing; the runner's fra
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from fcdapf_mav.logs.mavmodes import is_armed, mode_name
+
+logger = logging.getLogger(__name__)
 
 # SYS_STATUS sensor bits (MAV_SYS_STATUS_SENSOR)
 SENSOR_GPS = 0x20
@@ -63,6 +66,8 @@ class VehicleState:
     energy_j: float = math.nan
     packets: int = 0
     lost: int = 0
+    rejected: int = 0
+    """Telemetry messages dropped for non-finite values (the last good values are kept)."""
     link_ok: bool = False
     last_text: str = ""
 
@@ -105,6 +110,22 @@ class VehicleState:
         )
 
 
+def _finite(*values: float) -> bool:
+    return all(math.isfinite(v) for v in values)
+
+
+def _rejected(s: VehicleState, mtype: str) -> VehicleState:
+    """Count a message with non-finite fields; the planner keeps the last good state."""
+    if s.rejected % 100 == 0:  # the first of each hundred, so a broken sensor cannot flood the log
+        logger.warning(
+            "system %d: %s with non-finite values dropped (%d so far)",
+            s.sysid,
+            mtype,
+            s.rejected + 1,
+        )
+    return s.with_(rejected=s.rejected + 1)
+
+
 def decode_into(
     s: VehicleState, msg: object, t_s: float, frame_offset_ne_m: tuple[float, float]
 ) -> VehicleState | None:
@@ -124,6 +145,8 @@ def decode_into(
             link_ok=True,
         )
     if mtype == "LOCAL_POSITION_NED":
+        if not _finite(msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz):
+            return _rejected(s, mtype)
         pos = np.array([msg.x + frame_offset_ne_m[0], msg.y + frame_offset_ne_m[1], msg.z])
         return s.with_(
             pos_ned_m=pos,
@@ -132,6 +155,8 @@ def decode_into(
             local_boot_ms=int(msg.time_boot_ms),
         )
     if mtype == "ATTITUDE":
+        if not _finite(msg.roll, msg.pitch, msg.yaw):
+            return _rejected(s, mtype)
         return s.with_(att_rad=np.array([msg.roll, msg.pitch, msg.yaw]))
     if mtype == "GLOBAL_POSITION_INT":
         return s.with_(

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fcdapf_mav.logs.frames import GeoPoint, geo_to_ned
+from fcdapf_mav.geo import GeoPoint, geo_to_ned
 
 
 @dataclass

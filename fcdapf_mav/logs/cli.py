@@ -21,7 +21,11 @@ from fcdapf_mav.logs.tlog import TlogError
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (also used by ``fcdapf-gcs export``)."""
-    p = argparse.ArgumentParser(prog="fcdapf-log", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(
+        prog="fcdapf-log",
+        description="Rebuild CSVs, summary and trajectory plot from any .tlog (ours, PX4 or "
+        "ArduPilot SITL, MAVProxy, QGroundControl).",
+    )
     sub = p.add_subparsers(dest="command", required=True)
     e = sub.add_parser("export", help="rebuild CSV, summary.json and trajectory.png from a .tlog")
     add_export_arguments(e)

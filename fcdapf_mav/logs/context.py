@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from fcdapf_mav.logs.frames import GeoPoint
+from fcdapf_mav.geo import GeoPoint
 
 PLANNING_START_TEXT = "fcdapf: planning start"
 """STATUSTEXT the ground station sends to every vehicle when the planning loop takes over."""

@@ -23,8 +23,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from fcdapf_mav.geo import GeoPoint, geo_to_ned, ned_to_geo
 from fcdapf_mav.logs.context import PLANNING_END_TEXT, PLANNING_START_TEXT, ExportContext
-from fcdapf_mav.logs.frames import GeoPoint, estimate_local_origin, geo_to_ned
+from fcdapf_mav.logs.frames import estimate_local_origin
 from fcdapf_mav.logs.mavmodes import OFFBOARD_LIKE, is_armed, is_vehicle_heartbeat, mode_name
 from fcdapf_mav.logs.tlog import TlogRecord
 
@@ -259,8 +260,6 @@ def extract(records: Iterable[TlogRecord], ctx: ExportContext | None = None) -> 
         ref_offset = np.zeros(2)
     if ref is None and provisional is not None:
         # the map origin is vehicle 1's local origin: express it geographically for ADSB
-        from fcdapf_mav.logs.frames import ned_to_geo
-
         lat, lon, _ = ned_to_geo(provisional, np.array([ref_offset[0], ref_offset[1], 0.0]))
         ref = GeoPoint(float(lat), float(lon), provisional.alt_m)
 

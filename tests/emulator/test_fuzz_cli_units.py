@@ -18,10 +18,10 @@ from hypothesis import strategies as st
 from fcdapf_mav.emulator import Emulator, EmulatorConfig, EmulatorConfigError, emulated_vehicles
 from fcdapf_mav.emulator.cli import main
 from fcdapf_mav.emulator.codec import FrameParser, SigningState, frame_v2, mavlink, packer
-from fcdapf_mav.emulator.geo import GeoPoint, geodetic_to_ned, ned_to_geodetic
 from fcdapf_mav.emulator.harness import free_udp_ports
 from fcdapf_mav.emulator.params import decode_value, encode_value
 from fcdapf_mav.emulator.setpoints import flags_from_type_mask
+from fcdapf_mav.geo import GeoPoint, geodetic_to_ned, ned_to_geodetic
 
 
 @pytest.mark.timeout(120)

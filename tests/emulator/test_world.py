@@ -8,8 +8,8 @@ import math
 import pytest
 
 from fcdapf_mav.emulator import EmulatorConfig, EmulatorConfigError, GeoPoint
-from fcdapf_mav.emulator.geo import geodetic_to_ned, ned_to_geodetic
 from fcdapf_mav.emulator.traffic import TrafficSpec
+from fcdapf_mav.geo import geodetic_to_ned, ned_to_geodetic
 
 ACCEPTED, TEMP_REJECTED, FAILED = 0, 1, 4
 HOME = GeoPoint(47.397742, 8.545594, 488.0)

@@ -121,3 +121,23 @@ def test_offboard_refused(scripted):
             link.start_offboard(np.array([0.0, 0.0, -10.0]), 1.0)
     finally:
         link.stop()
+
+
+def test_a_sent_packet_is_logged_before_it_goes_out(tmp_path: Path):
+    """A reply can arrive (and be logged by the link thread) as soon as the packet is written:
+    the .tlog must already hold the packet then, or an ack precedes its command in the log
+    (seen with the emulator's ArduPilot flavour over TCP)."""
+    cfg = LinkConfig(name="v1", connection="udpout:127.0.0.1:9")
+    with TlogWriter(tmp_path / "mav.tlog") as tlog:
+        link = PymavlinkLink(cfg, ScaledClock(1.0), tlog)
+        logged_at_write: list[int] = []
+
+        class Conn:
+            def write(self, buf: bytes) -> None:
+                logged_at_write.append(tlog.records_written)
+
+        link._conn = Conn()
+        link.send_text("hello")
+    assert logged_at_write == [1]
+    recs = list(read_tlog(tmp_path / "mav.tlog"))
+    assert [r.msg.get_type() for r in recs] == ["STATUSTEXT"]

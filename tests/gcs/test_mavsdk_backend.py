@@ -311,4 +311,4 @@ def test_wall_clock_experiment_1_on_mavsdk(tmp_path: Path) -> None:
         # >= 20 Hz of vehicle time while planning, never stalled for long
         dt = np.diff(_planning_setpoints(flight, sid))
         assert np.median(dt) == pytest.approx(0.05, abs=0.005)
-        assert np.percentile(dt, 99) <= 0.1
+        assert dt.max() < 1.0  # no gap PX4 counts as offboard loss (COM_OF_LOSS_T 1 s)

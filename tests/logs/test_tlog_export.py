@@ -19,12 +19,12 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from fcdapf_mav.geo import GeoPoint, geo_to_ned, ned_to_geo
 from fcdapf_mav.logs import TlogWriter, read_tlog
 from fcdapf_mav.logs.cli import main as log_main
 from fcdapf_mav.logs.context import PLANNING_START_TEXT, ExportContext
 from fcdapf_mav.logs.csvout import CSV_COLUMNS, read_vehicle_csv
 from fcdapf_mav.logs.export import export_tlog
-from fcdapf_mav.logs.frames import GeoPoint, geo_to_ned, ned_to_geo
 from fcdapf_mav.logs.mavmodes import mode_name
 
 HOME = GeoPoint(47.397742, 8.545594, 488.0)

@@ -456,13 +456,15 @@ class MavsdkLink:
                 conn = self._conn
                 if conn is None:
                     return
-                conn.write(data)
+                # log before the write: a vehicle in this process may answer (and its reply be
+                # logged) before conn.write returns, and the .tlog must keep the causal order
                 now = self.clock.now_s()
-                for msg in self._tx.parse_buffer(data) or []:
-                    if msg.get_type() == "BAD_DATA":
-                        continue
-                    if self.tlog is not None:
+                sent = [m for m in self._tx.parse_buffer(data) or [] if m.get_type() != "BAD_DATA"]
+                if self.tlog is not None:
+                    for msg in sent:
                         self.tlog.write(msg.get_msgbuf(), now)
+                conn.write(data)
+                for msg in sent:
                     self._tap_out(msg, now)
         except OSError as exc:
             logger.debug("%s: send failed: %s", self.config.name, exc)

@@ -256,9 +256,10 @@ class PymavlinkLink:
             return
         with self._send_lock:
             buf = msg.pack(self._mav)
-            conn.write(buf)
+            # logged first: the reply may be received (and logged) before write() returns
             if self.tlog is not None:
                 self.tlog.write(buf, self.clock.now_s() if t_s is None else t_s)
+            conn.write(buf)
 
     def _stream_setpoint(self, now: float, pushed: bool) -> None:
         """Send the latest setpoint and re-arm the stream's deadline (see :meth:`set_setpoint`)."""

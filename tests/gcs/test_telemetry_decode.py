@@ -1,0 +1,40 @@
+"""Decoding vehicle telemetry into the ground station's state: hostile values are dropped."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from fcdapf_mav.gcs.telemetry import VehicleState, decode_into
+
+MAV = mavlink2.MAVLink(None, 1, 1)
+
+
+def _decoded(msg):
+    """The message as a receiver sees it (packed and parsed, source system 1)."""
+    return MAV.parse_char(msg.pack(MAV))
+
+
+def test_position_is_taken_in_the_map_frame() -> None:
+    msg = _decoded(mavlink2.MAVLink_local_position_ned_message(1000, 1.0, 2.0, -3.0, 0.5, 0, 0))
+    s = decode_into(VehicleState(name="v1", sysid=1), msg, 1.0, (10.0, 20.0))
+    assert s is not None
+    np.testing.assert_allclose(s.pos_ned_m, [11.0, 22.0, -3.0])
+    assert s.local_boot_ms == 1000 and s.rejected == 0
+
+
+def test_nan_position_or_attitude_is_dropped_and_counted_keeping_the_last_good_state() -> None:
+    good = _decoded(mavlink2.MAVLink_local_position_ned_message(1000, 1.0, 2.0, -3.0, 0, 0, 0))
+    s = decode_into(VehicleState(name="v1", sysid=1), good, 1.0, (0.0, 0.0))
+    bad_pos = _decoded(
+        mavlink2.MAVLink_local_position_ned_message(1020, math.nan, 2.0, -3.0, 0, 0, 0)
+    )
+    bad_att = _decoded(mavlink2.MAVLink_attitude_message(1020, 0.0, math.inf, 0.0, 0, 0, 0))
+    s = decode_into(s, bad_pos, 1.02, (0.0, 0.0))
+    s = decode_into(s, bad_att, 1.02, (0.0, 0.0))
+    assert s.rejected == 2
+    np.testing.assert_allclose(s.pos_ned_m, [1.0, 2.0, -3.0])
+    assert s.local_boot_ms == 1000  # the stale sample's time, so staleness stays visible
+    assert not np.any(np.isfinite(s.att_rad))  # no attitude was ever valid
