@@ -45,8 +45,6 @@ import json
 import logging
 import math
 import re
-import select
-import threading
 import time
 from collections.abc import Callable
 from typing import Any
@@ -59,7 +57,7 @@ from mavsdk.plugins.mavlink_direct import MavlinkDirect, MavlinkDirectError, Mav
 from mavsdk.plugins.offboard import Offboard, OffboardError, PositionNedYaw, VelocityNedYaw
 from mavsdk.plugins.telemetry import Telemetry, TelemetryError
 
-from fcdapf_mav.gcs.clock import Clock, TelemetryClock, wait_until, wall_wait_s
+from fcdapf_mav.gcs.clock import Clock, wait_until, wall_wait_s
 from fcdapf_mav.gcs.dialects import get_dialect
 from fcdapf_mav.gcs.dialects.px4 import px4_custom_mode
 from fcdapf_mav.gcs.errors import (
@@ -72,6 +70,7 @@ from fcdapf_mav.gcs.errors import (
 )
 from fcdapf_mav.gcs.links import codec
 from fcdapf_mav.gcs.links.base import LinkConfig, Setpoint
+from fcdapf_mav.gcs.links.transport import PUSH_SLACK, LinkThread
 from fcdapf_mav.gcs.safety import SetpointGuard
 from fcdapf_mav.gcs.telemetry import (
     LANDED_ON_GROUND,
@@ -95,10 +94,7 @@ MAV_AUTOPILOT_INVALID = 8
 MAV_STATE_ACTIVE = 4
 MAVSDK_COMMAND_TIMEOUT_WALL_S = 0.5
 """MAVSDK's wait for a COMMAND_ACK per attempt (wall seconds)."""
-TIME_STAMPED = ("LOCAL_POSITION_NED", "ATTITUDE", "GLOBAL_POSITION_INT", "SYS_STATUS")
 STATUSTEXT_MAX_CHARS = 50
-PUSH_SLACK = 1.25
-"""After a pushed setpoint the stream waits this many periods before re-sending on its own."""
 RECENT_SAMPLES = 64
 """LOCAL_POSITION_NED samples remembered to date MAVSDK's (undated) position reports."""
 
@@ -246,7 +242,7 @@ _logs_routed = False
 
 
 # --------------------------------------------------------------------------- the link
-class MavsdkLink:
+class MavsdkLink(LinkThread):
     """:class:`~fcdapf_mav.gcs.links.base.VehicleLink` over MAVSDK. See the module docstring.
 
     PX4 only: ``config.dialect`` must be 'auto' or 'px4', and an ArduPilot heartbeat is refused in
@@ -266,12 +262,8 @@ class MavsdkLink:
                 f"{config.name}: the MAVSDK backend flies PX4 only, got dialect "
                 f"{config.dialect!r}; use link: pymavlink for ArduPilot"
             )
-        self.config = config
-        self.clock = clock
-        self.tlog = tlog
-        self.guard = guard or SetpointGuard()
+        super().__init__(config, clock, tlog, guard)
         self.dialect = get_dialect("px4")
-        self.frame_offset_ne_m = config.frame_offset_ne_m
         self.transport = pymavlink_form(config.connection)
         self._sdk: Any = None
         self._system: Any = None
@@ -281,53 +273,24 @@ class MavsdkLink:
         self._offboard: Any = None
         self._direct: Any = None
         self._subs: list[tuple[Callable[[Any], None], Any]] = []
-        self._conn: Any = None
-        self._thread: threading.Thread | None = None
-        self._stop = threading.Event()
-        self._halt = threading.Event()
-        self._send_lock = threading.Lock()
-        self._cond = threading.Condition()
         self._rx = codec.new_mavlink(0, 0)
         self._tx = codec.new_mavlink(0, 0)
-        self._state = VehicleState(name=config.name, sysid=config.sysid or 0)
-        self._sysid: int | None = config.sysid
         self._health: Any = None
         self._mode_reports = 0
-        self._setpoint: Setpoint | None = None
-        self._streaming = False
-        self._sp_lock = threading.Lock()
-        self._next_sp_s = -math.inf
         self._boot_ms_of: dict[tuple[float, float, float], int] = {}
         self._sent_cmds: dict[int, list[tuple[float, ...]]] = {}
         self._acks: dict[int, list[int]] = {}
-        self._traffic: dict[int, tuple[float, float, float, float]] = {}
-        self._seq: dict[tuple[int, int], int] = {}
         self._stream_errors = 0
-        self.setpoints_sent = 0
-        """SET_POSITION_TARGET_LOCAL_NED on the wire (ours and MAVSDK's re-sends)."""
-        self.setpoints_refused = 0
-        self.last_refusal = ""
-        self.setpoint_times_s: list[float] = []
-        self.setpoint_wall_s: list[float] = []
-        self.record_setpoint_times = False
+        # setpoints_sent counts SET_POSITION_TARGET_LOCAL_NED on the wire (ours and MAVSDK's)
 
     # ----------------------------------------------------------------- lifecycle
     def start(self) -> None:
         """Open the transport, create MAVSDK on ``raw://`` and start the link thread."""
-        from pymavlink import mavutil
-
         if self._thread is not None:
             return
         _route_mavsdk_logs()
         dev = self.transport
-        try:
-            if "," in dev and not dev.startswith(("udp", "tcp")):
-                path, baud = dev.split(",", 1)
-                conn = mavutil.mavlink_connection(path, baud=int(baud))
-            else:
-                conn = mavutil.mavlink_connection(dev)
-        except (OSError, ValueError) as exc:
-            raise LinkError(f"cannot open {dev!r}: {exc}", self.config.name) from exc
+        conn = self._open(dev)
         cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
         cfg.system_id = self.config.gcs_sysid
         cfg.component_id = self.config.gcs_compid
@@ -339,35 +302,15 @@ class MavsdkLink:
         except Exception as exc:
             self.stop()
             raise LinkError(f"MAVSDK could not start: {exc}", self.config.name) from exc
-        self._stop.clear()
-        self._halt.clear()
-        self._thread = threading.Thread(
-            target=self._run, name=f"mavsdk-{self.config.name}", daemon=True
-        )
-        self._thread.start()
+        self._start_thread(f"mavsdk-{self.config.name}")
         logger.info("%s: MAVSDK link on %s started", self.config.name, dev)
-
-    def interrupt(self) -> None:
-        """Make every wait of this link return at once (orderly stop); see clear_interrupt."""
-        self._halt.set()
-        with self._cond:
-            self._cond.notify_all()
-
-    def clear_interrupt(self) -> None:
-        """Allow waits again (the failsafe sequence after an interrupt)."""
-        if not self._stop.is_set():
-            self._halt.clear()
 
     def stop(self) -> None:
         """Stop the stream and the thread, release every MAVSDK subscription, plugin and the
         instance, close the transport; idempotent, and each step runs even if one fails."""
-        self._stop.set()
-        self._halt.set()
         self._streaming = False
-        t, self._thread = self._thread, None
         try:
-            if t is not None:
-                t.join(timeout=2.0)
+            self._stop_thread()
         finally:
             try:
                 subs, self._subs = self._subs, []
@@ -399,55 +342,16 @@ class MavsdkLink:
                         pass
 
     # ----------------------------------------------------------------- link thread
-    def _run(self) -> None:
-        period_hb = 1.0 / self.config.heartbeat_hz
-        next_hb = self.clock.now_s()
-        fd = getattr(self._conn, "fd", None)
-        while not self._stop.is_set():
-            now = self.clock.now_s()
-            try:
-                if now >= next_hb:
-                    self._send_heartbeat()
-                    next_hb = max(next_hb + period_hb, now)
-                    self._check_link(now)
-                if self._streaming and now >= self._next_sp_s:
-                    self._stream_setpoint(now, pushed=False)
-                due = min(next_hb, self._next_sp_s) if self._streaming else next_hb
-                wait = wall_wait_s(self.clock, due - self.clock.now_s(), cap_s=0.02)
-                if fd is not None:
-                    readable, _, _ = select.select([fd], [], [], wait)
-                    if readable:
-                        self._receive()
-                else:
-                    self._receive()
-                    self._stop.wait(min(wait, 0.002))
-            except OSError as exc:
-                if self._stop.is_set():
-                    break
-                logger.warning("%s: link I/O error: %s", self.config.name, exc)
-                self._stop.wait(0.05)
-            except Exception:  # keep the link alive whatever one message does
-                logger.exception("%s: link thread error", self.config.name)
-                self._stop.wait(0.05)
-
-    def _receive(self) -> None:
-        conn, sdk = self._conn, self._sdk
-        if conn is None or sdk is None:
-            return
-        data = conn.recv(65535)
-        if not data:
-            return
-        if isinstance(data, str):
-            data = data.encode("latin-1")
-        now = self.clock.now_s()
-        # the tap first: when MAVSDK returns a command's result, its COMMAND_ACK is recorded
-        for msg in self._rx.parse_buffer(data) or []:
-            if msg.get_type() == "BAD_DATA":
-                continue
-            if self.tlog is not None:
-                self.tlog.write(msg.get_msgbuf(), now)
-            self._tap_in(msg, now)
-        sdk.pass_received_raw_bytes(data)
+    def _receive(self) -> bytes | None:
+        # the tap first (LinkThread._receive): when MAVSDK returns a command's result, its
+        # COMMAND_ACK is recorded
+        sdk = self._sdk
+        if sdk is None:
+            return None
+        data = super()._receive()
+        if data:
+            sdk.pass_received_raw_bytes(data)
+        return data
 
     def _on_bytes_out(self, data: bytes) -> None:
         """MAVSDK's outgoing bytes (its sender thread): to the transport, the tap and the log."""
@@ -471,33 +375,14 @@ class MavsdkLink:
         except Exception:  # a ctypes callback must not raise
             logger.exception("%s: outgoing bytes", self.config.name)
 
-    def _tap_in(self, msg: Any, now: float) -> None:
+    def _handle(self, msg: Any, now: float) -> None:
         """Link facts from one received message: heartbeat, sequence, acks, traffic, time."""
+        lost = self._tap(msg, now)
+        if lost is None:
+            return
         mtype = msg.get_type()
         src, comp = msg.get_srcSystem(), msg.get_srcComponent()
-        if mtype == "ADSB_VEHICLE":
-            self._traffic[msg.ICAO_address] = (
-                now,
-                msg.lat * 1e-7,
-                msg.lon * 1e-7,
-                msg.altitude * 1e-3,
-            )
-            return
         is_autopilot_hb = mtype == "HEARTBEAT" and comp == 1 and msg.type != MAV_TYPE_GCS
-        if self._sysid is None:
-            if not is_autopilot_hb:
-                return
-            self._sysid = src
-        if src != self._sysid:
-            return
-        key = (src, comp)
-        lost = 0
-        if key in self._seq:
-            gap = (msg.get_seq() - self._seq[key] - 1) % 256
-            lost = gap if gap < 128 else 0
-        self._seq[key] = msg.get_seq()
-        if mtype in TIME_STAMPED and isinstance(self.clock, TelemetryClock):
-            self.clock.observe(self.config.name, msg.time_boot_ms)
         if mtype == "LOCAL_POSITION_NED":
             recent = self._boot_ms_of
             recent[(msg.x, msg.y, msg.z)] = int(msg.time_boot_ms)
@@ -540,14 +425,6 @@ class MavsdkLink:
                 self.setpoint_times_s.append(now)
                 self.setpoint_wall_s.append(time.monotonic())
 
-    def _check_link(self, now: float) -> None:
-        s = self._state
-        if s.heartbeats and s.link_ok and now - s.heartbeat_t_s > self.config.link_loss_s:
-            self._update(link_ok=False)
-            logger.warning(
-                "%s: link lost (no heartbeat for %.1f s)", self.config.name, now - s.heartbeat_t_s
-            )
-
     def _send_heartbeat(self) -> None:
         """GCS HEARTBEAT at ``heartbeat_hz`` of vehicle time, in MAVSDK's sequence."""
         direct = self._direct
@@ -573,11 +450,6 @@ class MavsdkLink:
             logger.warning("%s: %s not sent: %s", self.config.name, name, exc)
 
     # ----------------------------------------------------------------- MAVSDK telemetry
-    def _update(self, **changes: Any) -> None:
-        with self._cond:
-            self._state = self._state.with_(**changes)
-            self._cond.notify_all()
-
     def _subscribe(self) -> None:
         """Every telemetry stream the state needs; handles kept for :meth:`stop`."""
         tel, system = self._telemetry, self._system
@@ -676,28 +548,10 @@ class MavsdkLink:
         }
 
     # ----------------------------------------------------------------- state and waits
-    def state(self) -> VehicleState:
-        """Latest snapshot."""
-        return self._state
-
-    def traffic(self) -> dict[int, tuple[float, float, float, float]]:
-        """ADSB_VEHICLE traffic heard on this link (from the tap)."""
-        return dict(self._traffic)
-
-    def _wait(self, what: str, pred: Callable[[], bool], timeout_s: float) -> None:
-        if not wait_until(self.clock, pred, timeout_s, self._cond, self._halt):
-            if self._halt.is_set():
-                raise LinkError(f"interrupted while waiting for {what}", self.config.name)
-            raise VehicleTimeout(self.config.name, what, timeout_s, self._state.describe())
-
     def wait_heartbeat(self, timeout_s: float) -> VehicleState:
         """Wait for the autopilot's heartbeat and for MAVSDK to discover it (vehicle time)."""
         t0 = self.clock.now_s()
-        self._wait(
-            "a heartbeat from the autopilot (component 1)",
-            lambda: self._state.heartbeats > 0,
-            timeout_s,
-        )
+        self._wait_first_heartbeat(timeout_s)
         if self._state.autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA:
             raise LinkError(
                 "the vehicle is ArduPilot; the MAVSDK backend flies PX4 only: set "
@@ -761,21 +615,7 @@ class MavsdkLink:
     def wait_armable(self, timeout_s: float) -> None:
         """Wait until MAVSDK's health says armable, with local, global and home position."""
         self._require(self._telemetry)
-        reason = [""]
-
-        def ok() -> bool:
-            reason[0] = self._armable_reason()
-            return not reason[0]
-
-        try:
-            self._wait("the vehicle to become armable", ok, timeout_s)
-        except VehicleTimeout as exc:
-            raise VehicleTimeout(
-                self.config.name,
-                f"the vehicle to become armable ({reason[0]})",
-                timeout_s,
-                self._state.describe(),
-            ) from exc
+        self._wait_armable(self._armable_reason, timeout_s)
 
     # ----------------------------------------------------------------- commands
     def _call(
@@ -932,34 +772,16 @@ class MavsdkLink:
         except VehicleTimeout as exc:
             raise ModeNotEntered(self.config.name, name, self._state.mode, timeout_s) from exc
 
-    def set_setpoint(self, sp: Setpoint) -> str:
-        """Replace the streamed setpoint unless the guard refuses it (then keep the old one)."""
-        why = self.guard.check(sp.pos_ned_m)
-        if why:
-            self.setpoints_refused += 1
-            self.last_refusal = why
-            logger.warning("%s: setpoint refused: %s", self.config.name, why)
-            return why
-        self._setpoint = sp
-        if self._streaming:
-            self._stream_setpoint(self.clock.now_s(), pushed=True)
-        return ""
+    def _emit_setpoint(self, now: float) -> None:
+        self._push_setpoint()
 
-    def _stream_setpoint(self, now: float, pushed: bool) -> None:
-        """Send the latest setpoint and re-arm the stream's deadline.
-
-        A setpoint the planner pushes goes out at once, and the link thread's next re-send moves
-        ``PUSH_SLACK`` periods later: a planner at the stream rate is never followed by a
-        duplicate, and if it stalls the link thread keeps the stream alive.
-        """
-        with self._sp_lock:
-            self._push_setpoint()
-            period = 1.0 / self.config.setpoint_hz
-            if pushed:
-                self._next_sp_s = now + PUSH_SLACK * period
-            else:  # keep the phase: the clock may be read late (the emulator's 10 ms ticks)
-                nxt = self._next_sp_s + period
-                self._next_sp_s = nxt if nxt > now else now + period
+    def _next_deadline(self, now: float, period: float, pushed: bool) -> float:
+        """A pushed setpoint: ``PUSH_SLACK`` periods later (see :meth:`set_setpoint`). A re-send
+        keeps the phase: the clock may be read late (the emulator's 10 ms ticks)."""
+        if pushed:
+            return now + PUSH_SLACK * period
+        nxt = self._next_sp_s + period
+        return nxt if nxt > now else now + period
 
     def _push_setpoint(self) -> None:
         """Hand the latest setpoint to MAVSDK (which sends it now and re-sends it at 20 Hz wall).
@@ -989,11 +811,6 @@ class MavsdkLink:
                     self._stream_errors,
                     exc,
                 )
-
-    @property
-    def streaming(self) -> bool:
-        """True while the link thread streams setpoints."""
-        return self._streaming
 
     def hold(self) -> None:
         """PX4 Hold (AUTO.LOITER) via ``offboard.stop()`` or ``action.hold()``; stream stops."""
