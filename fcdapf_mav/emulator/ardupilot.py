@@ -30,7 +30,7 @@ from fcdapf_mav.emulator.flavour import (
 )
 from fcdapf_mav.emulator.modes import FlightMode, ModeKind
 from fcdapf_mav.emulator.params import ParamSpec, ardupilot_specs
-from fcdapf_mav.emulator.setpoints import ARDUPILOT_LOCAL_FRAMES, global_setpoint, local_setpoint
+from fcdapf_mav.emulator.setpoints import ARDUPILOT_LOCAL_FRAMES, setpoint_from_message
 
 if TYPE_CHECKING:
     from fcdapf_mav.emulator.codec import mavlink
@@ -126,32 +126,9 @@ class ArduPilotFlavour(Flavour):
         if v.mode.kind != ModeKind.SETPOINT:
             v.counters.setpoints_ignored += 1
             return
-        if msg.get_msgId() == 84:
-            sp = local_setpoint(
-                msg.coordinate_frame,
-                msg.type_mask,
-                (msg.x, msg.y, msg.z),
-                (msg.vx, msg.vy, msg.vz),
-                (msg.afx, msg.afy, msg.afz),
-                msg.yaw,
-                msg.yaw_rate,
-                ARDUPILOT_LOCAL_FRAMES,
-                v.pos_ned(),
-                v.heading_rad(),
-            )
-        else:
-            sp = global_setpoint(
-                msg.coordinate_frame,
-                msg.type_mask,
-                msg.lat_int,
-                msg.lon_int,
-                msg.alt,
-                (msg.vx, msg.vy, msg.vz),
-                (msg.afx, msg.afy, msg.afz),
-                msg.yaw,
-                msg.yaw_rate,
-                v.origin,
-            )
+        sp = setpoint_from_message(
+            msg, ARDUPILOT_LOCAL_FRAMES, v.pos_ned(), v.heading_rad(), v.origin
+        )
         if sp is None:
             v.counters.setpoints_rejected += 1
             return

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from fcdapf_mav.control.api import (
     SETPOINT_CONTENT_COMBOS,
@@ -222,6 +223,44 @@ def global_setpoint(
     )
 
 
+def setpoint_from_message(
+    msg: Any,
+    rules: dict[int, FrameRule],
+    pos_ned: tuple[float, float, float],
+    heading_rad: float,
+    origin: GeoPoint,
+) -> Setpoint | None:
+    """Setpoint of a SET_POSITION_TARGET_LOCAL_NED (84) or SET_POSITION_TARGET_GLOBAL_INT (86)
+    message, with the flavour's local-frame ``rules``; None when it cannot be used."""
+    vel = (msg.vx, msg.vy, msg.vz)
+    acc = (msg.afx, msg.afy, msg.afz)
+    if msg.get_msgId() == 84:
+        return local_setpoint(
+            msg.coordinate_frame,
+            msg.type_mask,
+            (msg.x, msg.y, msg.z),
+            vel,
+            acc,
+            msg.yaw,
+            msg.yaw_rate,
+            rules,
+            pos_ned,
+            heading_rad,
+        )
+    return global_setpoint(
+        msg.coordinate_frame,
+        msg.type_mask,
+        msg.lat_int,
+        msg.lon_int,
+        msg.alt,
+        vel,
+        acc,
+        msg.yaw,
+        msg.yaw_rate,
+        origin,
+    )
+
+
 __all__ = [
     "ARDUPILOT_LOCAL_FRAMES",
     "PX4_LOCAL_FRAMES",
@@ -230,4 +269,5 @@ __all__ = [
     "flags_from_type_mask",
     "global_setpoint",
     "local_setpoint",
+    "setpoint_from_message",
 ]
