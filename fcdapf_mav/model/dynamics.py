@@ -34,9 +34,8 @@ from fcdapf_mav.model.airframe import (
     PK_JZZ,
     PK_K,
     PK_MASS,
-    Airframe,
 )
-from fcdapf_mav.state import ATT, NX, PHI, POS, PSI, RATES, THETA, VEL
+from fcdapf_mav.state import PHI, POS, PSI, RATES, THETA, VEL
 
 
 def body_forces(omega: np.ndarray, params: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -178,18 +177,10 @@ def rotor_power_w(omega: np.ndarray, params: np.ndarray) -> np.ndarray:
     return params[PK_K] * np.sum(np.abs(omega) ** 3, axis=1)
 
 
-def hover_omega(airframe: Airframe) -> float:
-    """Rotor speed (rad/s) at which the vehicle hovers (same on all four rotors)."""
-    return airframe.omega_hover
-
-
 __all__ = [
-    "ATT",
-    "NX",
     "body_forces",
     "deriv_into",
     "derivatives",
-    "hover_omega",
     "rk4_fleet",
     "rk4_into",
     "rk4_step",
