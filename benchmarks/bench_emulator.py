@@ -1,7 +1,9 @@
 """Emulator benchmark (run by hand): real-time capacity and speedup.
 
-    /work/venv/bin/python benchmarks/bench_emulator.py            # full run, ~3 minutes
-    /work/venv/bin/python benchmarks/bench_emulator.py --quick    # shorter runs
+    python benchmarks/bench_emulator.py [--quick] [--write]
+
+``--quick`` runs 4 s per case instead of 10 s (full run about 3 minutes on an idle machine);
+``--write`` writes ``docs/performance-emulator.md`` and its block of ``docs/performance.md``.
 
 1. Real-time capacity: the largest N (from a ladder) that one emulator process holds at speedup 1
    with 500 Hz physics and every telemetry stream at 10 Hz (heartbeat 1 Hz), then with PX4's
@@ -11,15 +13,14 @@
 
 Telemetry is sent to loopback ports nobody listens on, so the kernel drops it after the emulator
 has paid for encoding and ``sendto``; a real client would add its own cost in its own process.
-Prints a Markdown table (copied into docs/performance-emulator.md).
 """
 
 from __future__ import annotations
 
 import argparse
-import platform
-import subprocess
 import time
+
+from pages import argv, command_line, machine_facts, machine_line, page_head, write_page
 
 from fcdapf_mav.control.api import Behaviour
 from fcdapf_mav.emulator import Emulator, EmulatorConfig
@@ -79,7 +80,13 @@ def ten_hz() -> dict[str, float]:
     return {d.name: (1.0 if d.name == "HEARTBEAT" else 10.0) for d in STREAMS}
 
 
+LADDER = [25, 50, 100, 150, 200, 250]
+"""Fleet sizes tried for real-time capacity, up to the system-id range the ladder allows."""
+
+
 def capacity(rates: dict[str, float], ladder: list[int], seconds: float) -> tuple[int, list]:
+    """Largest ``n`` of ``ladder`` held in real time, and every row tried (the first that falls
+    behind ends the ladder)."""
     best, rows = 0, []
     for n in ladder:
         r = run(n, 1.0, rates, seconds)
@@ -97,35 +104,79 @@ def capacity(rates: dict[str, float], ladder: list[int], seconds: float) -> tupl
     return best, rows
 
 
+def _held(rows: list, best: int) -> str:
+    """``**150** (59 % CPU, 39 k frames/s); 200 falls behind (ratio 0.989)`` from ladder rows."""
+    if not best:
+        return "none of the ladder"
+    r = next(r for n, r, ok in rows if n == best)
+    txt = (
+        f"**{best}** ({100 * r['cpu']:.0f} % of one core, {r['frames_per_s'] / 1e3:.0f} k frames/s)"
+    )
+    behind = [(n, r) for n, r, ok in rows if not ok]
+    if behind:
+        n, r = behind[0]
+        txt += f"; {n} falls behind (ratio {r['ratio']:.3f}, {r['lag_resets']:.0f} lag resets)"
+    else:
+        txt += "; the top of the ladder"
+    return txt
+
+
 def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--quick", action="store_true")
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="4 s per case instead of 10 s")
+    ap.add_argument("--write", action="store_true", help="write docs/performance-emulator.md")
     args = ap.parse_args()
     seconds = 4.0 if args.quick else 10.0
-    model = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
-    model = next(
-        (ln.split(":", 1)[1].strip() for ln in model.splitlines() if "Model name" in ln), "?"
-    )
-    nproc = subprocess.run(["nproc"], capture_output=True, text=True).stdout.strip()
-    print(f"machine: {model}, nproc {nproc}, Python {platform.python_version()}")
+    facts = machine_facts()
+    print(machine_line(facts))
     print("real-time capacity, 10 Hz per stream:")
-    n10, _ = capacity(ten_hz(), [25, 50, 100, 150, 200, 250], seconds)
+    n10, rows10 = capacity(ten_hz(), LADDER, seconds)
     print("real-time capacity, PX4 default rates:")
-    npx4, _ = capacity({}, [25, 50, 100, 150, 200, 250], seconds)
+    npx4, rows_px4 = capacity({}, LADDER, seconds)
     print("speedup, 3 vehicles, PX4 default rates, --speedup 1000:")
     r3 = run(3, 1000.0, {}, seconds)
-    print(
-        f"  ratio {r3['ratio']:.1f}x  CPU {100 * r3['cpu']:.0f}%  {r3['frames_per_s']:.0f} frames/s"
-    )
+    r3_10 = run(3, 1000.0, ten_hz(), seconds)
     r1 = run(1, 1000.0, {}, seconds)
-    print(f"  (1 vehicle: ratio {r1['ratio']:.1f}x)")
-    print()
-    print("| measurement | result |")
-    print("| --- | --- |")
-    print(f"| vehicles held in real time, 500 Hz physics, 10 Hz per stream | {n10} |")
-    print(f"| vehicles held in real time, PX4 default rates | {npx4} |")
-    print(f"| vehicle/wall time ratio, 3 vehicles, PX4 default rates | {r3['ratio']:.0f}x |")
-    print(f"| vehicle/wall time ratio, 1 vehicle, PX4 default rates | {r1['ratio']:.0f}x |")
+    for label, r in (("3 vehicles", r3), ("3 vehicles, 10 Hz", r3_10), ("1 vehicle", r1)):
+        print(f"  {label}: ratio {r['ratio']:.1f}x  CPU {100 * r['cpu']:.0f}%", flush=True)
+    table = [
+        (
+            "vehicles held in real time, 10 Hz per stream (13 streams + 1 Hz heartbeat)",
+            _held(rows10, n10),
+            ">= 100",
+        ),
+        ("vehicles held in real time, PX4 default onboard rates", _held(rows_px4, npx4), "-"),
+        (
+            "vehicle/wall ratio, 3 vehicles, PX4 default rates, `--speedup 1000`",
+            f"**{r3['ratio']:.0f}x** ({100 * r3['cpu']:.0f} % of one core, "
+            f"{r3['frames_per_s'] / 1e3:.0f} k frames/s)",
+            ">= 60x",
+        ),
+        ("vehicle/wall ratio, 3 vehicles, 10 Hz per stream", f"{r3_10['ratio']:.0f}x", "-"),
+        ("vehicle/wall ratio, 1 vehicle, PX4 default rates", f"{r1['ratio']:.0f}x", "-"),
+    ]
+    lines = ["| measurement | result | target |", "| --- | --- | --- |"]
+    lines += [f"| {w} | {m} | {t} |" for w, m, t in table]
+    print("\n".join(lines))
+    if not args.write:
+        return
+    cmd = command_line("bench_emulator.py", argv())
+    text = [
+        *page_head("Emulator performance", "bench_emulator.py", cmd, facts),
+        "One emulator process, one scheduler thread, 500 Hz physics, every vehicle flying (armed,",
+        "hovering at 2.5 m). Telemetry goes to loopback ports with no listener (the emulator pays",
+        'for encoding and `sendto`; a client\'s cost is in its own process). "Held in real time"',
+        f"= vehicle/wall ratio >= 0.99 over {seconds:g} s with no lag reset; the ladder of fleet",
+        f"sizes is {', '.join(str(n) for n in LADDER)} and stops at the first that falls behind.",
+        "",
+        *lines,
+        "",
+        "Where the time goes at full speed: telemetry encoding and framing in Python and the",
+        "per-tick snapshot of each vehicle; the compiled controller + RK4 step is a small part",
+        "(`docs/performance-model.md`). Datagrams carry several frames, as PX4 does, which keeps",
+        "`sendto` calls to about one per link per tick.",
+    ]
+    write_page("emulator", "\n".join(text), table, cmd, facts)
 
 
 if __name__ == "__main__":

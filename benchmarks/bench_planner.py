@@ -1,6 +1,8 @@
 """Planner benchmark (run by hand, not a test).
 
-    /work/venv/bin/python benchmarks/bench_planner.py [--out docs/performance-planner.md] [--quick]
+    python benchmarks/bench_planner.py [--quick] [--write]
+
+``--write`` writes ``docs/performance-planner.md`` and its block of ``docs/performance.md``.
 
 Measures, on this machine:
 
@@ -11,24 +13,23 @@ Measures, on this machine:
 2. the fuzzy rule base: skfuzzy ``compute()`` per call vs the compiled lookup;
 3. the offline simulation speed of each experiment (simulated seconds per wall-clock second).
 
-Targets (issue 4): <= 1 ms per tick for 3 vehicles on 100 x 100; growth no worse than linear in N;
+Targets: <= 1 ms per tick for 3 vehicles on 100 x 100; growth no worse than linear in N;
 lookup >= 100 x faster than ``compute()``.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import statistics
-import subprocess
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+from pages import argv, command_line, machine_facts, page_head, write_page
 
-from fcdapf_mav.planner.algorithms import make_planner
+from fcdapf_mav.planner.algorithms import PlannerParams, make_planner
+from fcdapf_mav.planner.algorithms.base import KDTREE_MIN_VEHICLES
 from fcdapf_mav.planner.fuzzy import ExactFuzzy, build_control_system, default_surface
 from fcdapf_mav.planner.grid import GridMap, World
 from fcdapf_mav.planner.obstacles import CircleObstacle, ObstacleSet, PolygonObstacle
@@ -37,17 +38,6 @@ from fcdapf_mav.planner.sim import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 ALGORITHMS = ("fcd", "fcdapf", "fcdapf_geo")
-
-
-def cpu_model() -> str:
-    try:
-        out = subprocess.run(["lscpu"], capture_output=True, text=True, check=True).stdout
-    except (OSError, subprocess.CalledProcessError):
-        return platform.processor() or "unknown"
-    for line in out.splitlines():
-        if line.startswith("Model name:"):
-            return line.split(":", 1)[1].strip()
-    return "unknown"
 
 
 def make_world(size: int, rng: np.random.Generator) -> World:
@@ -161,17 +151,16 @@ def bench_sims() -> list[tuple[str, str, float, float]]:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, help="write the markdown report here")
+    parser.add_argument("--write", action="store_true", help="write docs/performance-planner.md")
     parser.add_argument("--quick", action="store_true", help="fewer repeats")
     args = parser.parse_args()
     repeats = 20 if args.quick else 100
+    facts = machine_facts()
+    cmd = command_line("bench_planner.py", argv())
     default_surface()  # compile once before timing anything
     lines = [
-        "# Planner performance",
-        "",
-        f"Measured with `benchmarks/bench_planner.py` on: {cpu_model()}, "
-        f"nproc = {os.cpu_count()}, Python {platform.python_version()}, NumPy {np.__version__}.",
-        "Single-threaded. Times are medians over repeated calls after warm-up.",
+        *page_head("Planner performance", "bench_planner.py", cmd, facts),
+        f"Single-threaded. Times are medians over {repeats} ticks after warm-up.",
         "",
         "## Planner tick (all vehicles: sensing, window potentials, fuzzy, setpoints, safety)",
         "",
@@ -184,9 +173,10 @@ def main() -> int:
         for n in (3, 30, 300):
             for alg in ALGORITHMS:
                 if alg == "fcdapf_geo" and size == 1000 and n == 300:
+                    fields_gb = n * size * size * 4 / 1e9  # one float32 field per distinct goal
                     lines.append(
                         f"| {size} x {size} | {n} | `{alg}` | not run | | | "
-                        "300 fields x 4 MB = 1.2 GB, ~60 s of Dijkstra |"
+                        f"{n} geodesic fields of {size} x {size} float32 = {fields_gb:.1f} GB |"
                     )
                     continue
                 med, p90, build = bench_tick(alg, size, n, repeats)
@@ -216,12 +206,16 @@ def main() -> int:
         "| mission | algorithm | simulated (s) | wall (s) | faster than real time |",
         "|---|---|---|---|---|",
     ]
-    for name, alg, sim_s, wall_s in bench_sims():
+    sims = bench_sims()
+    for name, alg, sim_s, wall_s in sims:
         lines.append(f"| {name} | `{alg}` | {sim_s:.1f} | {wall_s:.2f} | {sim_s / wall_s:.0f} x |")
     small = {alg: ticks[(100, 3, alg)] for alg in ALGORITHMS}
     growth = {alg: ticks[(100, 300, alg)] / ticks[(100, 3, alg)] for alg in ALGORITHMS}
     big = {alg: ticks[(1000, 3, alg)] / ticks[(100, 3, alg)] for alg in ALGORITHMS}
     speedup = fz["compute_us"] / fz["lookup_us"]
+    rng = np.random.default_rng(0)
+    n_obs = {size: len(make_world(size, rng).static.obstacles) for size in (100, 1000)}
+    neighbours = PlannerParams().max_neighbours
 
     def verdict(ok: bool) -> str:
         return "met" if ok else "NOT met"
@@ -237,12 +231,14 @@ def main() -> int:
         " the tick grows "
         + ", ".join(f"`{a}` x{v:.1f}" for a, v in growth.items())
         + f": {verdict(max(growth.values()) <= 100.0)}. Per-vehicle cost falls with N (fixed "
-        "numpy overhead per tick); repulsion uses at most 8 nearest neighbours (k-d tree from 65 "
-        "vehicles), so the cost is O(N log N) with a small log term.",
+        f"numpy overhead per tick); repulsion uses at most {neighbours} nearest neighbours (k-d "
+        f"tree from {KDTREE_MIN_VEHICLES} vehicles), so the cost is O(N log N) with a small log "
+        "term.",
         "- Map size: 100 x 100 -> 1000 x 1000 at N = 3 changes the tick by "
         + ", ".join(f"`{a}` x{v:.2f}" for a, v in big.items())
-        + ": the window evaluation does not depend on the map. (The big map also has 45 obstacles"
-        " instead of 9; static terms cost O(N x 9 x M), visible at N = 300 for `fcdapf`.)",
+        + ": the window evaluation does not depend on the map. (The big map also has "
+        f"{n_obs[1000]} obstacles instead of {n_obs[100]}; the static repulsion terms grow with "
+        "the obstacle count.)",
         f"- Fuzzy lookup vs `compute()` (target >= 100 x): x{speedup:.0f} per single call: "
         f"{verdict(speedup >= 100.0)}.",
         "- One-off costs not in the tick: compiling the fuzzy surface (above), and for `fcdapf_geo`"
@@ -251,8 +247,39 @@ def main() -> int:
     ]
     text = "\n".join(lines) + "\n"
     print(text)
-    if args.out:
-        args.out.write_text(text, encoding="utf-8")
+    if args.write:
+        sim_rtf = [sim_s / wall_s for _, _, sim_s, wall_s in sims]
+        heads = [
+            (
+                "planner tick, 3 vehicles, 100 x 100 map ("
+                + " / ".join(f"`{a}`" for a in small)
+                + ")",
+                "**" + " / ".join(f"{v:.2f}" for v in small.values()) + " ms**",
+                "<= 1 ms",
+            ),
+            (
+                "planner tick growth, N = 3 -> 300",
+                " / ".join(f"x{v:.1f}" for v in growth.values()),
+                "<= linear (x100)",
+            ),
+            (
+                "planner tick, 1000 x 1000 map vs 100 x 100, N = 3",
+                " / ".join(f"x{v:.2f}" for v in big.values()),
+                "independent of map size",
+            ),
+            (
+                "fuzzy lookup vs skfuzzy `compute()`",
+                f"**{speedup:.0f}x** faster ({fz['lookup_us']:.0f} us vs "
+                f"{fz['compute_us'] / 1e3:.1f} ms)",
+                ">= 100x",
+            ),
+            (
+                "offline simulation, point masses",
+                f"{min(sim_rtf):.0f}-{max(sim_rtf):.0f}x real time",
+                "-",
+            ),
+        ]
+        write_page("planner", text, heads, cmd, facts)
     return 0
 
 

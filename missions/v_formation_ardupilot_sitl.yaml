@@ -2,7 +2,8 @@
 #
 #   fcdapf-gcs --mission missions/v_formation_ardupilot_sitl.yaml
 #
-# ArduPilot convention: instance i has SYSID_THISMAV i+1 and (via MAVProxy) sends to UDP 14550+10i.
+# ArduPilot convention: instance i has SYSID_THISMAV i+1 and sends to UDP 14550+10i (raw SITL:
+# SERIAL0 as a UDP client; sim_vehicle.py: MAVProxy's --out).
 # Real ArduPilot needs 30-40 s after boot before it is armable (armable_s: 120).
 # Each instance boots at its own start, so every local frame is aligned to the map through `home`.
 name: v_formation_ardupilot_sitl
@@ -37,7 +38,7 @@ vehicles:
   - {name: blue, sysid: 3, connection: "udpin:127.0.0.1:14570", link: pymavlink}
 flight: {at_end: land, hold_s: 5.0}
 rates: {setpoint_hz: 20, plan_hz: 20, heartbeat_hz: 1, status_hz: 2}
-timeouts: {heartbeat_s: 20, armable_s: 120, command_ack_s: 1.0, command_retries: 5, mode_s: 3,
+timeouts: {heartbeat_s: 20, armable_s: 120, command_ack_s: 0.5, command_retries: 10, mode_s: 5,
            takeoff_s: 60, formation_s: 300, land_s: 90, link_loss_s: 3}
 failsafe: {link_loss: land, refusal: land, planner_error: land, interrupt: land}
 gcs: {sysid: 255, compid: 190}

@@ -36,7 +36,7 @@ vehicles:
   - {name: blue, sysid: 3, connection: "udpin:127.0.0.1:14542", link: pymavlink}
 flight: {at_end: land, hold_s: 5.0}
 rates: {setpoint_hz: 20, plan_hz: 20, heartbeat_hz: 1, status_hz: 2}
-timeouts: {heartbeat_s: 20, armable_s: 90, command_ack_s: 1.0, command_retries: 5, mode_s: 3,
+timeouts: {heartbeat_s: 20, armable_s: 90, command_ack_s: 0.5, command_retries: 10, mode_s: 5,
            takeoff_s: 60, formation_s: 300, land_s: 90, link_loss_s: 3}
 failsafe: {link_loss: land, refusal: land, planner_error: land, interrupt: land}
 gcs: {sysid: 255, compid: 190}

@@ -13,6 +13,10 @@ References (PX4 v1.14 ``src/modules``): ``mc_pos_control/PositionControl/Positio
 Everything here is scalar numba code on one vehicle: no allocation, no Python objects. Vectors are
 passed as tuples or as 1-D views. Units: SI, angles in rad, NED frame, body frame FRD.
 
+Why this module is over 450 lines: it is PX4's controller chain, from the position error to the
+rotor speeds, in the order docs/controller.md derives it; each stage feeds the next one's state
+in the same scalar variables, so a split would only part what is read together.
+
 Not cached on disk on purpose: numba's cache would only notice edits of this file, not of the
 constant layouts it uses (params.py, airframe.py). The one cached function is
 ``kernel.fleet_step``, which compiles all of this in and guards its cache with a source stamp.

@@ -16,6 +16,11 @@ Conventions (see docs/controller.md):
   does not change the behaviour: after TAKEOFF the vehicle holds the takeoff point; after LAND/RTL
   it stays landed at minimum thrust until the caller disarms (PX4 does after COM_DISARM_LAND).
 * Energy is the rotors' mechanical (shaft) energy, ``sum k |omega|^3`` integrated over time (J).
+
+Why this module is over 450 lines: it is the one class through which every command reaches the
+compiled arrays, and most of its length is the validation of each command (the named error a
+caller gets instead of a vehicle flying on a bad number). The compiled step (``kernel.py``), the
+cascade (``cascade.py``) and the parameters (``params.py``) live beside it.
 """
 
 from __future__ import annotations

@@ -1,15 +1,22 @@
 """The ArduPilot Copter flavour (4.5 behaviour of ``ArduCopter`` and ``GCS_MAVLink``).
 
 * Modes: heartbeat ``custom_mode`` = Copter mode number; boot in STABILIZE. STABILIZE, ALT_HOLD,
-  LOITER, POSHOLD and BRAKE hold position (the emulated RC sticks are centred); modes that need
-  sticks or a mission (ACRO, AUTO, CIRCLE, ...) are refused with FAILED, as ``set_mode`` fails.
-  Position modes (GUIDED, LOITER, RTL, POSHOLD, BRAKE) and arming need the estimator
-  (``boot_time_s``). Arming in AUTO, RTL, LAND or SMART_RTL is refused.
+  LOITER, POSHOLD and BRAKE hold position (the emulated RC sticks are centred). On the ground
+  and disarmed every mode is ACCEPTED, also those the emulator cannot fly (ACRO, AUTO, CIRCLE,
+  ...: measured on Copter SITL), and arming in them is refused; armed, such a mode is refused
+  with FAILED. Position modes (GUIDED, LOITER, RTL, POSHOLD, BRAKE) and arming need the
+  estimator (``boot_time_s``). Arming in AUTO, RTL, LAND or SMART_RTL is refused.
+* base_mode: custom mode, manual input and stabilize always, guided unless the mode has a
+  manual throttle (STABILIZE, ACRO, DRIFT), armed.
+* Streams: nothing but HEARTBEAT (and a TIMESYNC every 10 s) until a client asks with
+  SET_MESSAGE_INTERVAL or REQUEST_DATA_STREAM; LOCAL_POSITION_NED only once the EKF has an
+  origin (``boot_time_s``); POSITION_TARGET_LOCAL_NED only in GUIDED.
 * GUIDED: NAV_TAKEOFF (param7 = metres above home) needs GUIDED, armed and landed, else FAILED.
   Setpoints act only in GUIDED and only once flying; frames LOCAL_NED (from the EKF origin),
   LOCAL_OFFSET_NED (from the current position), BODY_NED (heading-rotated, from the origin) and
   BODY_OFFSET_NED (heading-rotated, from the current position), plus GLOBAL_INT. Position targets
-  persist; velocity/acceleration targets stop (hold) after GUID_TIMEOUT without an update.
+  persist; velocity/acceleration targets stop (brake to zero velocity) after GUID_TIMEOUT
+  without an update.
 * Disarm: LAND / RTL disarm 1 s after touchdown (motor spool-down); otherwise DISARM_DELAY
   seconds on the ground (0: off). GCS failsafe: FS_GCS_ENABLE after FS_GCS_TIMEOUT without a
   heartbeat from MAV_GCS_SYSID (1, 3, 4: RTL; 5: LAND; landed: disarm).
@@ -21,12 +28,26 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-from fcdapf_mav.control.api import Behaviour
+import numpy as np
+
+from fcdapf_mav.control.api import SP_ACC, SP_POS, SP_VEL, Behaviour
 from fcdapf_mav.emulator import modes
 from fcdapf_mav.emulator.flavour import (
+    MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+    MAV_MODE_FLAG_GUIDED_ENABLED,
+    MAV_MODE_FLAG_MANUAL_INPUT_ENABLED,
+    MAV_MODE_FLAG_SAFETY_ARMED,
+    MAV_MODE_FLAG_STABILIZE_ENABLED,
+    MAV_PROTOCOL_CAPABILITY_COMMAND_INT,
+    MAV_PROTOCOL_CAPABILITY_MAVLINK2,
+    MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT,
+    MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT,
+    MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED,
     MAV_RESULT_ACCEPTED,
+    MAV_RESULT_DENIED,
     MAV_RESULT_FAILED,
     Flavour,
+    gcs_heartbeat_lost,
 )
 from fcdapf_mav.emulator.modes import FlightMode, ModeKind
 from fcdapf_mav.emulator.params import ParamSpec, ardupilot_specs
@@ -36,15 +57,11 @@ if TYPE_CHECKING:
     from fcdapf_mav.emulator.codec import mavlink
     from fcdapf_mav.emulator.vehicle import EmulatedVehicle
 
-CAP_COMMAND_INT = 8
-CAP_SET_POSITION_TARGET_LOCAL_NED = 128
-CAP_SET_POSITION_TARGET_GLOBAL_INT = 256
-CAP_MAVLINK2 = 8192
-CAP_PARAM_ENCODE_C_CAST = 131072
 
 LAND_DISARM_DELAY_S = 1.0
 """LAND / RTL disarm this long after touchdown (ArduCopter waits for the motors to spool down)."""
 
+_MANUAL_THROTTLE = frozenset({"STABILIZE", "ACRO", "DRIFT"})
 _POSITION_MODES = frozenset({"GUIDED", "LOITER", "RTL", "POSHOLD", "BRAKE", "SMART_RTL"})
 _FS_GCS_ACTIONS: dict[int, ModeKind] = {
     1: ModeKind.RTL,
@@ -61,12 +78,12 @@ class ArduPilotFlavour(Flavour):
     name = "ardupilot"
     autopilot = 3
     bytewise_params = False
-    capabilities = (
-        CAP_COMMAND_INT
-        | CAP_SET_POSITION_TARGET_LOCAL_NED
-        | CAP_SET_POSITION_TARGET_GLOBAL_INT
-        | CAP_MAVLINK2
-        | CAP_PARAM_ENCODE_C_CAST
+    capabilities = (  # Copter reports PARAM_FLOAT and no PARAM_ENCODE bit (measured, 4.7)
+        MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+        | MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+        | MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+        | MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+        | MAV_PROTOCOL_CAPABILITY_MAVLINK2
     )
     flight_sw_version = (4 << 24) | (5 << 16) | (0 << 8) | 0xFF
     refuse_result = MAV_RESULT_FAILED
@@ -74,21 +91,26 @@ class ArduPilotFlavour(Flavour):
     set_mode_ack_command = 11
     allow_unsigned = frozenset({109})  # RADIO_STATUS
     boot_mode = modes.AP_STABILIZE
+    kind_modes = {  # noqa: RUF012 - read only
+        ModeKind.HOLD: modes.AP_LOITER,
+        ModeKind.TAKEOFF: modes.AP_GUIDED,
+        ModeKind.LAND: modes.AP_LAND,
+        ModeKind.RTL: modes.AP_RTL,
+        ModeKind.SETPOINT: modes.AP_GUIDED,
+    }
+    """LOITER, GUIDED (takeoff stays in GUIDED), LAND, RTL, GUIDED."""
     vtol_state = 0
+    command_int_frames = None
+    unstreamable_result = MAV_RESULT_DENIED
+    heartbeat_interval_settable = True
+    honours_request_data_stream = True
+    local_position_before_ready = False
+    answers_param_type_mismatch = True
+    param_defaults: dict[str, float] = {}  # noqa: RUF012 - read only
 
     def param_specs(self, sysid: int) -> list[ParamSpec]:
-        """GUID_TIMEOUT, DISARM_DELAY, FS_GCS_*, MAV_GCS_SYSID, BATT_CAPACITY, SYSID_THISMAV."""
+        """GUID_TIMEOUT, DISARM_DELAY, FS_GCS_*, MAV_GCS_SYSID, BATT_CAPACITY, MAV_SYSID."""
         return ardupilot_specs(sysid)
-
-    def mode_for(self, kind: ModeKind) -> FlightMode:
-        """LOITER, GUIDED (takeoff stays in GUIDED), LAND, RTL, GUIDED."""
-        return {
-            ModeKind.HOLD: modes.AP_LOITER,
-            ModeKind.TAKEOFF: modes.AP_GUIDED,
-            ModeKind.LAND: modes.AP_LAND,
-            ModeKind.RTL: modes.AP_RTL,
-            ModeKind.SETPOINT: modes.AP_GUIDED,
-        }[kind]
 
     def mode_from_command(self, base_mode: float, custom: float, sub: float) -> FlightMode | None:
         """DO_SET_MODE: param2 is the Copter mode number."""
@@ -106,9 +128,52 @@ class ArduPilotFlavour(Flavour):
             return False
         return v.position_valid or mode.name not in _POSITION_MODES
 
+    def mode_request(self, v: EmulatedVehicle, mode: FlightMode | None) -> tuple[int, bool]:
+        """Disarmed: any mode but a position mode before the EKF is ready; armed: the modes
+        the emulator can fly. Refusals are FAILED."""
+        if mode is None:
+            return MAV_RESULT_FAILED, False
+        ok = (not v.armed and (v.position_valid or mode.name not in _POSITION_MODES)) or (
+            self.can_enter(v, mode)
+        )
+        return (MAV_RESULT_ACCEPTED, True) if ok else (MAV_RESULT_FAILED, False)
+
+    def base_mode(self, v: EmulatedVehicle) -> int:
+        """Custom mode + manual input + stabilize, guided unless manual throttle, armed."""
+        flags = (
+            MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+            | MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+            | MAV_MODE_FLAG_STABILIZE_ENABLED
+        )
+        if v.mode.name not in _MANUAL_THROTTLE:
+            flags |= MAV_MODE_FLAG_GUIDED_ENABLED
+        return flags | (MAV_MODE_FLAG_SAFETY_ARMED if v.armed else 0)
+
+    def target_type_mask(self, v: EmulatedVehicle) -> int | None:
+        """GUIDED only, by submode: position (also takeoff and hold) 0x0DF8, velocity 0x0C07,
+        position + velocity 0x0C00, acceleration 0x0C3F (yaw bits always set)."""
+        if v.mode.kind != ModeKind.SETPOINT:
+            return None
+        sp = v.setpoint
+        if sp is None or v.behaviour != Behaviour.SETPOINT:
+            return 0x0DF8
+        if sp.flags & SP_POS:
+            return 0x0C00 if sp.flags & SP_VEL else 0x0DF8
+        if sp.flags & SP_VEL:
+            return 0x0C07
+        return 0x0C3F if sp.flags & SP_ACC else 0x0DF8
+
+    def arm_refusal_text(self, v: EmulatedVehicle) -> str | None:
+        """Copter says why (severity CRITICAL), as its arming checks do."""
+        if not v.position_valid:
+            return "Arm: Need Position Estimate"
+        if not self.can_arm(v):
+            return "Arm: Mode not armable"
+        return "PreArm: Check failed"
+
     def can_arm(self, v: EmulatedVehicle) -> bool:
-        """Not in AUTO / RTL / LAND / SMART_RTL."""
-        return v.mode.armable
+        """Not in AUTO / RTL / LAND / SMART_RTL nor a mode the emulator cannot fly."""
+        return v.mode.armable and v.mode.kind is not None
 
     def takeoff(self, v: EmulatedVehicle, param7: float) -> int:
         """GUIDED takeoff to param7 metres above home: armed, landed, GUIDED, param7 > 0."""
@@ -160,18 +225,16 @@ class ArduPilotFlavour(Flavour):
             v.mode.kind == ModeKind.SETPOINT
             and sp is not None
             and sp.timed
+            and not v.target_stopped
             and v.behaviour == Behaviour.SETPOINT
             and t_s - v.setpoint_t > v.params.get("GUID_TIMEOUT")
         ):
-            v.set_behaviour(Behaviour.HOLD)  # "stop": velocity target timed out
+            # "stop": brake to zero velocity and stay where that ends (no return to the point
+            # where the timeout hit)
+            v.fleet.set_setpoint(0, SP_VEL, vel_ned=np.zeros(3))
+            v.target_stopped = True
         fs = int(v.params.get("FS_GCS_ENABLE"))
-        if (
-            fs in _FS_GCS_ACTIONS
-            and v.gcs_heartbeat_t is not None
-            and not v.gcs_lost
-            and t_s - v.gcs_heartbeat_t > v.params.get("FS_GCS_TIMEOUT")
-        ):
-            v.gcs_lost = True
+        if fs in _FS_GCS_ACTIONS and gcs_heartbeat_lost(v, t_s, v.params.get("FS_GCS_TIMEOUT")):
             if v.landed:
                 v.failsafe_action(None, "GCS heartbeat lost (landed)")
             else:

@@ -17,6 +17,7 @@ caller decides about signatures (``SigningState``) and decodes with ``decode_fra
 from __future__ import annotations
 
 import hashlib
+import hmac
 import struct
 import time
 from collections.abc import Sequence
@@ -360,7 +361,7 @@ class SigningState:
             return False
         raw = frame.raw
         digest = hashlib.sha256(self.key + raw[:-6]).digest()[:6]
-        if digest != raw[-6:]:
+        if not hmac.compare_digest(digest, raw[-6:]):  # constant time: no timing oracle
             c.bad_signature += 1
             return False
         stream = (frame.link_id, frame.sysid, frame.compid)

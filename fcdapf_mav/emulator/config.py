@@ -3,7 +3,8 @@
 Ports follow the SITL conventions of each flavour unless overridden:
 
 * PX4: vehicle ``i`` sends from UDP ``local_port_base + i`` (default 14580 + i) to
-  ``base_port + i`` (default 14540 + i) and answers whoever last sent it a packet. With
+  ``base_port + i`` (default 14540 + i) until a packet arrives; its sender is the partner for
+  good (PX4's UDP partner rule). With
   ``gcs_link`` it also talks to 14550 from 18570 + i (PX4's GCS link).
 * ArduPilot: instance ``i`` serves TCP ``base_port + 10 i`` (default 5760 + 10 i) and sends UDP
   to ``udp_out_base + 10 i`` (default 14550 + 10 i), as ``sim_vehicle.py`` sets it up.
@@ -13,7 +14,6 @@ Every address is loopback: the emulator refuses to bind or send anywhere else.
 
 from __future__ import annotations
 
-import ipaddress
 import json
 import math
 from dataclasses import dataclass, field, fields, replace
@@ -24,6 +24,7 @@ from fcdapf_mav.control.params import ControlParams
 from fcdapf_mav.emulator.errors import EmulatorConfigError
 from fcdapf_mav.emulator.traffic import TrafficSpec
 from fcdapf_mav.geo import GeoPoint
+from fcdapf_mav.loopback import is_loopback
 from fcdapf_mav.model.airframe import Airframe
 
 Autopilot = Literal["px4", "ardupilot"]
@@ -45,8 +46,9 @@ class LinkSpec:
     """Address to bind (port 0: the OS picks)."""
     remote: tuple[str, int] | None = None
     """UDP: where to send until a packet arrives; None for a TCP server."""
-    follow_sender: bool = True
-    """UDP: reply to the address of the last received packet (PX4); False keeps ``remote``."""
+    learn_partner: bool = True
+    """UDP: the sender of the first datagram becomes the remote for good (PX4's telemetry
+    partner); False keeps ``remote`` (ArduPilot's UDP output)."""
     name: str = "link"
 
 
@@ -89,6 +91,9 @@ class EmulatorConfig:
     """Test hook: system ids whose (unforced) arm command is refused with the flavour's refusal
     (PX4 TEMPORARILY_REJECTED, ArduPilot FAILED), as when a pre-arm check fails at arming time
     while SYS_STATUS still reports healthy. Forced arming (param2 21196) still works."""
+    refuse_arm_until_s: float = math.inf
+    """With ``refuse_arm``: refuse only until this vehicle time (s), as PX4 SIH does while its
+    heading estimate settles ("Preflight Fail: heading estimate not stable"); inf = always."""
     refuse_offboard: tuple[int, ...] = ()
     """Test hook: system ids that refuse to enter the setpoint mode (PX4 OFFBOARD, ArduPilot
     GUIDED) with the flavour's refusal, whatever the setpoint stream."""
@@ -194,6 +199,9 @@ class EmulatorConfig:
         if isinstance(rng, bool) or not (isinstance(rng, (int, float)) and rng > 0):
             raise EmulatorConfigError("traffic_range_m", self.traffic_range_m, "a number > 0")
         _check_float("traffic_epoch_s", self.traffic_epoch_s, 0.0, 1e9)
+        until = self.refuse_arm_until_s
+        if isinstance(until, bool) or not (isinstance(until, (int, float)) and until >= 0):
+            raise EmulatorConfigError("refuse_arm_until_s", until, "a vehicle time >= 0 s (or inf)")
         for name in ("refuse_arm", "refuse_offboard"):
             for sysid in getattr(self, name):
                 _check_int(f"{name}[]", sysid, 1, self.n_vehicles)
@@ -331,16 +339,6 @@ class EmulatorConfig:
     def with_changes(self, **changes: Any) -> EmulatorConfig:
         """A validated copy with ``changes``."""
         return replace(self, **changes)
-
-
-def is_loopback(host: str) -> bool:
-    """Whether ``host`` is a loopback address (or ``localhost``)."""
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
 
 
 def parse_home(value: Any) -> GeoPoint:

@@ -33,6 +33,9 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from typing import Any, TypeVar
 
+import numpy as np
+
+from fcdapf_mav.control.errors import NonFiniteStateError
 from fcdapf_mav.control.fleet import Fleet
 from fcdapf_mav.emulator.ardupilot import ArduPilotFlavour
 from fcdapf_mav.emulator.config import EmulatorConfig
@@ -73,6 +76,11 @@ class VehicleStatus:
     last_setpoint_t_s: float
     """Vehicle time of the last accepted setpoint (-inf: none yet)."""
     counters: dict[str, int]
+    signing: dict[str, int] | None = None
+    """Incoming-signature outcomes (good, bad_signature, unsigned_rejected, unsigned_allowed,
+    replayed); None while signing is off."""
+    partners: tuple[tuple[str, int] | None, ...] = ()
+    """Where each UDP link sends (its telemetry partner once learnt); None for TCP links."""
 
 
 @dataclass
@@ -112,6 +120,8 @@ class Emulator:
         self.config = cfg.with_changes(**overrides) if overrides else cfg
         self.lock = threading.RLock()
         self.vehicles: list[EmulatedVehicle] = []
+        self.fleet: Fleet | None = None
+        """Every vehicle's physics and controller, stepped in one call per tick (from start)."""
         self._links: list[tuple[Link, EmulatedVehicle]] = []
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
@@ -128,6 +138,9 @@ class Emulator:
         self._wake_w: socket.socket | None = None
         self._traffic_epoch_s = self.config.traffic_epoch_s
         self._traffic_next_s = 0.0
+        self.pass_listener: Callable[[], None] | None = None
+        """Manual clock: called after every scheduler pass (its replies and telemetry sent),
+        outside the lock, so a lockstep driver learns of the pass without polling."""
 
     # --- lifecycle -------------------------------------------------------------------------------
     def start(self) -> Emulator:
@@ -136,6 +149,10 @@ class Emulator:
             raise EmulatorStateError("Emulator.start(): already started")
         cfg = self.config
         flavour = FLAVOURS[cfg.autopilot]()
+        # One fleet for every vehicle: one compiled call per tick (each vehicle its slot).
+        self.fleet = Fleet(
+            cfg.n_vehicles, airframe=cfg.airframe, params=cfg.control_params, dt_s=cfg.dt_s
+        )
         # Compile (or load) the controller kernel now, not on the scheduler's first tick.
         Fleet(1, airframe=cfg.airframe, params=cfg.control_params, dt_s=cfg.dt_s).step(1)
         start_unix = time.time()
@@ -146,7 +163,7 @@ class Emulator:
                 for link in links:
                     link.open()
                     opened.append(link)
-                v = EmulatedVehicle(i, cfg, flavour, links, start_unix)
+                v = EmulatedVehicle(i, cfg, flavour, links, start_unix, self.fleet)
                 self.vehicles.append(v)
                 self._links.extend((link, v) for link in links)
         except BaseException:
@@ -320,6 +337,8 @@ class Emulator:
                 battery_pct=snap.batt_remaining_pct,
                 last_setpoint_t_s=v.setpoint_t,
                 counters=asdict(v.counters),
+                signing=None if v.signing is None else asdict(v.signing.counters),
+                partners=tuple(link.partner for link in v.links),
             )
 
     def stats(self) -> EmulatorStats:
@@ -336,6 +355,9 @@ class Emulator:
                 }
                 if isinstance(link, TcpServerLink):
                     entry["clients"] = link.n_clients
+                else:
+                    entry["partner"] = link.partner
+                    entry["partner_locked"] = getattr(link, "partner_locked", False)
                 links.append(entry)
             vehicles = []
             for v in self.vehicles:
@@ -425,6 +447,9 @@ class Emulator:
                 else:
                     due_wall = anchor_wall + ((self._ticks + 1 - anchor_ticks) * tick) / speedup
                     timeout = min(MAX_WAIT_S, max(0.0, due_wall - time.perf_counter()))
+            listener = self.pass_listener
+            if manual and listener is not None:
+                listener()
 
     def _wake(self) -> None:
         try:
@@ -457,8 +482,13 @@ class Emulator:
         vehicles = self.vehicles
         for v in vehicles:
             v.pre_step(t)
-        for v in vehicles:
-            v.step(steps)
+        fleet = self.fleet
+        assert fleet is not None, "start() builds the fleet"
+        try:
+            fleet.step(steps)
+        except NonFiniteStateError as exc:
+            for i in _failed_vehicles(fleet, exc):
+                vehicles[i].physics_failed(exc)
         self._ticks += 1
         t = self._ticks * tick
         # traffic first: a client that has a tick's telemetry has that tick's traffic too
@@ -484,6 +514,15 @@ class Emulator:
                         continue
                 for link in v.links:
                     v.send(link, "ADSB_VEHICLE", values)
+
+
+def _failed_vehicles(fleet: Fleet, exc: NonFiniteStateError) -> list[int]:
+    """The vehicles a failed fleet step left non-finite (state or rotor speeds), and the one
+    the kernel named (its first)."""
+    bad = ~(np.isfinite(fleet.state).all(axis=1) & np.isfinite(fleet.omega).all(axis=1))
+    if 0 <= exc.vehicle < fleet.n:
+        bad[exc.vehicle] = True
+    return [int(i) for i in np.flatnonzero(bad)]
 
 
 def _client_string(link: Link, mavsdk: bool) -> str:

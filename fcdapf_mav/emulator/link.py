@@ -5,6 +5,13 @@ buffer drops frames (counted), a vanished TCP client is forgotten. Outgoing fram
 scheduler pass are packed into as few datagrams as fit (``MAX_DATAGRAM`` bytes), as PX4 does.
 
 Only loopback peers are served; datagrams from anywhere else are dropped and counted.
+
+Telemetry partner (PX4's UDP links, measured on PX4 SITL and as ``mavlink_receiver.cpp`` does
+it): until the first datagram arrives the link sends to its configured remote; the sender of
+the first datagram (whatever it holds) becomes the partner *for good*: every frame, acks to
+other senders included, goes there, and later senders are heard but never answered directly.
+With signing on, only the sender of a correctly signed frame can become the partner, so an
+unsigned HEARTBEAT (accepted unsigned, like PX4) cannot take the link over.
 """
 
 from __future__ import annotations
@@ -65,8 +72,13 @@ class Link:
         """Queue one frame; it leaves on the next ``flush``."""
         self._queue.append(frame)
 
-    def note_sender(self, address: tuple[str, int] | None) -> None:
-        """An accepted frame came from ``address`` (UDP links may start replying there)."""
+    def offer_partner(self, address: tuple[str, int] | None) -> None:
+        """A correctly signed frame came from ``address`` (it may become the partner)."""
+
+    @property
+    def partner(self) -> tuple[str, int] | None:
+        """Where this link sends (None: TCP, every client)."""
+        return None
 
     def open(self) -> None:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -97,12 +109,16 @@ class Link:
 
 
 class UdpLink(Link):
-    """A UDP endpoint: bound locally, sends to ``remote``; with ``follow_sender`` (PX4) it
-    replies to whoever sent the last accepted frame (CRC-valid and, with signing, signed)."""
+    """A UDP endpoint: bound locally, sends to ``remote``; with ``learn_partner`` (PX4) the
+    first sender becomes the remote for good (see the module doc)."""
 
     def __init__(self, spec: LinkSpec) -> None:
         super().__init__(spec)
         self.remote: tuple[str, int] | None = spec.remote
+        self.partner_locked = False
+        """Whether the partner has been learnt (it never changes afterwards)."""
+        self.partner_needs_signature = False
+        """Set by the vehicle while signing is on: only ``offer_partner`` can pick the partner."""
         self._sock: socket.socket | None = None
         self._parser = FrameParser(stream=False)
 
@@ -124,10 +140,20 @@ class UdpLink(Link):
         """Sockets to wait on."""
         return [self._sock] if self._sock is not None else []
 
-    def note_sender(self, address: tuple[str, int] | None) -> None:
-        """PX4 behaviour: reply to whoever sent the last accepted frame."""
-        if self.spec.follow_sender and address is not None:
-            self.remote = address
+    def offer_partner(self, address: tuple[str, int] | None) -> None:
+        """A verified sender: it becomes the partner if none was learnt yet."""
+        if self.spec.learn_partner and not self.partner_locked and address is not None:
+            self._lock(address)
+
+    def _lock(self, address: tuple[str, int]) -> None:
+        self.remote = address
+        self.partner_locked = True
+        log.info("UDP link %s: partner %s:%d", self.name, address[0], address[1])
+
+    @property
+    def partner(self) -> tuple[str, int] | None:
+        """Where telemetry and replies go."""
+        return self.remote
 
     def local_address(self) -> tuple[str, int]:
         """The bound (host, port)."""
@@ -156,8 +182,11 @@ class UdpLink(Link):
             if not is_loopback(addr[0]):
                 c.rx_foreign += 1
                 continue
-            frames = self._parser.feed(data)
             src = (addr[0], addr[1])
+            if self.spec.learn_partner and not self.partner_locked:
+                if not self.partner_needs_signature:
+                    self._lock(src)  # PX4: the first datagram decides, before it is parsed
+            frames = self._parser.feed(data)
             for f in frames:
                 f.src = src
             out.extend(frames)

@@ -3,7 +3,7 @@
 Parameters live per vehicle (each emulated vehicle has its own ``Fleet`` of one, so a PARAM_SET on
 one vehicle changes only that vehicle, as on N separate autopilots). Names and defaults follow the
 flavour: PX4 (``COM_*``, ``NAV_DLL_ACT``, ``MAV_SYS_ID``) or ArduPilot Copter (``GUID_TIMEOUT``,
-``DISARM_DELAY``, ``SYSID_THISMAV``, ``FS_GCS_*``). The controller's parameters keep their PX4 names
+``DISARM_DELAY``, ``MAV_SYSID``, ``FS_GCS_*``). The controller's parameters keep their PX4 names
 in both flavours.
 
 On the wire every value travels in PARAM_VALUE's float field: PX4 packs integers bytewise (the
@@ -38,6 +38,10 @@ class ParamSetError(ValueError):
         self.value = value
         self.expected = expected
         super().__init__(f"parameter {name} = {value!r}: expected {expected}")
+
+
+class ParamTypeMismatch(ParamSetError):
+    """A PARAM_SET whose param_type cannot carry the parameter (PX4: bytewise integers)."""
 
 
 @dataclass(frozen=True)
@@ -101,7 +105,8 @@ def px4_specs(sysid: int) -> list[ParamSpec]:
 
 
 def ardupilot_specs(sysid: int) -> list[ParamSpec]:
-    """The ArduPilot flavour's emulator parameters (ArduCopter 4.5 names, defaults, types)."""
+    """The ArduPilot flavour's emulator parameters (ArduCopter 4.7 names: MAV_SYSID and
+    MAV_GCS_SYSID were SYSID_THISMAV and SYSID_MYGCS before; defaults and types as measured)."""
     i8, i16, i32, f32 = (
         MAV_PARAM_TYPE_INT8,
         MAV_PARAM_TYPE_INT16,
@@ -126,9 +131,9 @@ def ardupilot_specs(sysid: int) -> list[ParamSpec]:
         ),
         ParamSpec("FS_GCS_TIMEOUT", f32, 5.0, 2.0, 120.0, "s", "GCS failsafe timeout"),
         ParamSpec("MAV_GCS_SYSID", i16, 255, 1, 255, "-", "system id whose heartbeats count"),
-        ParamSpec("BATT_CAPACITY", i32, 10000, 100, 100000, "mAh", "battery capacity"),
+        ParamSpec("BATT_CAPACITY", i32, 3300, 100, 100000, "mAh", "battery capacity"),
         ParamSpec(
-            "SYSID_THISMAV", i16, sysid, 1, 255, "-", "MAVLink system id (read-only)", readonly=True
+            "MAV_SYSID", i16, sysid, 1, 255, "-", "MAVLink system id (read-only)", readonly=True
         ),
     ]
 
@@ -224,7 +229,10 @@ class ParamTable:
             try:
                 self._ctl_set(name, float(value))
             except ControlParamError as exc:
-                raise ParamSetError(name, value, exc.expected) from exc
+                expected = exc.expected
+                if exc.name != name:  # an order between two parameters that the value breaks
+                    expected = f"a value that keeps {exc.name} = {exc.value!r} {exc.expected}"
+                raise ParamSetError(name, value, expected) from exc
             return float(self._ctl_get(name))
         if spec.readonly and not force:
             raise ParamSetError(name, value, "nothing: the parameter is read-only")
@@ -245,7 +253,7 @@ class ParamTable:
             raise ParamSetError(name, wire, "a known parameter name")
         ptype = self.param_type(name)
         if self.bytewise and ptype in _INT_TYPES and wire_type not in _INT_TYPES:
-            raise ParamSetError(name, wire, f"param_type {ptype} (INT32, bytewise encoded)")
+            raise ParamTypeMismatch(name, wire, f"param_type {ptype} (INT32, bytewise encoded)")
         try:
             value = decode_value(wire, ptype, self.bytewise)
         except ValueError as exc:
@@ -265,6 +273,7 @@ __all__ = [
     "ParamSetError",
     "ParamSpec",
     "ParamTable",
+    "ParamTypeMismatch",
     "ardupilot_specs",
     "decode_value",
     "encode_value",

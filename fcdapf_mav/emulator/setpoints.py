@@ -73,10 +73,11 @@ PX4_LOCAL_FRAMES: dict[int, FrameRule] = {
 ARDUPILOT_LOCAL_FRAMES: dict[int, FrameRule] = {
     FRAME_LOCAL_NED: FrameRule(offset=False, rotate=False),
     FRAME_LOCAL_OFFSET_NED: FrameRule(offset=True, rotate=False),
-    FRAME_BODY_NED: FrameRule(offset=False, rotate=True),
+    FRAME_BODY_NED: FrameRule(offset=True, rotate=True),
     FRAME_BODY_OFFSET_NED: FrameRule(offset=True, rotate=True),
 }
-"""ArduPilot Copter's GUIDED frames (GCS_Mavlink.cpp, handle_set_position_target_local_ned)."""
+"""ArduPilot Copter's GUIDED frames: BODY_NED and BODY_OFFSET_NED positions are both offsets
+from the current position, rotated by the heading (measured on Copter SITL 4.7)."""
 
 
 @dataclass(frozen=True)
@@ -108,8 +109,12 @@ class Setpoint:
 
 
 def flags_from_type_mask(type_mask: int) -> int | None:
-    """``SP_*`` flags for a type_mask, or None if the combination is unsupported."""
-    if type_mask & TM_FORCE:
+    """``SP_*`` flags for a type_mask, or None if the combination is unsupported.
+
+    FORCE_SET (0x200) turns the acceleration into a force: refused only when acceleration is
+    used. With acceleration ignored it is harmless, as in PX4 and ArduPilot (common scripts send
+    0x0FF8 for "position only")."""
+    if type_mask & TM_FORCE and type_mask & TM_ACC != TM_ACC:
         return None
     flags = 0
     for bits, flag in ((TM_POS, SP_POS), (TM_VEL, SP_VEL), (TM_ACC, SP_ACC)):

@@ -4,8 +4,10 @@ A ``Snapshot`` is one vehicle's state at one scheduler tick, already in MAVLink 
 (built once per tick by the vehicle, only if something is due). Each ``enc_*`` function turns a
 snapshot into the message's field values in declaration order; ``codec.packer`` packs them.
 
-Default rates are PX4's onboard link (``mavlink_main.cpp``, mode ``onboard``) for the PX4 flavour
-and the rates MAVProxy / sim_vehicle.py request from ArduPilot SITL for the ArduPilot flavour.
+Default rates are PX4's onboard link (``mavlink_main.cpp``, mode ``onboard``, as measured on PX4
+SITL) for the PX4 flavour; the ArduPilot flavour, like Copter on its own serial port, sends only
+HEARTBEAT (and a TIMESYNC every 10 s) until a client asks (SET_MESSAGE_INTERVAL or
+REQUEST_DATA_STREAM).
 """
 
 from __future__ import annotations
@@ -103,6 +105,8 @@ class Snapshot:
     throttle_pct: int = 0
     drop_rate_comm: int = 0
     errors_comm: int = 0
+    local_valid: bool = True
+    """LOCAL_POSITION_NED may be sent (ArduPilot: only once its EKF has an origin)."""
     target: tuple[int, int, tuple[float, ...]] | None = None
     """Last accepted setpoint: (frame, type_mask, (x, y, z, vx, vy, vz, afx, afy, afz, yaw,
     yaw_rate)) in local NED of this vehicle."""
@@ -197,8 +201,10 @@ def enc_attitude_quaternion(s: Snapshot) -> list:
     return [s.boot_ms, w, x, y, z, s.p_rad_s, s.q_rad_s, s.r_rad_s, (0.0, 0.0, 0.0, 0.0)]
 
 
-def enc_local_position_ned(s: Snapshot) -> list:
+def enc_local_position_ned(s: Snapshot) -> list | None:
     """LOCAL_POSITION_NED (32): relative to this vehicle's EKF origin (its start point)."""
+    if not s.local_valid:
+        return None
     return [s.boot_ms, s.north_m, s.east_m, s.down_m, s.vn_m_s, s.ve_m_s, s.vd_m_s]
 
 
@@ -283,6 +289,11 @@ def enc_home_position(s: Snapshot) -> list:
     ]
 
 
+def enc_timesync(s: Snapshot) -> list:
+    """TIMESYNC (111) request: tc1 = 0, ts1 = vehicle time (ns); clients answer it."""
+    return [0, s.usec * 1000]
+
+
 def enc_position_target_local_ned(s: Snapshot) -> list | None:
     """POSITION_TARGET_LOCAL_NED (85): the setpoint in force (None: nothing to echo)."""
     if s.target is None:
@@ -306,33 +317,36 @@ class StreamDef:
 
 STREAMS: tuple[StreamDef, ...] = (
     StreamDef("HEARTBEAT", enc_heartbeat, 1.0, 1.0),
-    StreamDef("SYS_STATUS", enc_sys_status, 5.0, 2.0),
-    StreamDef("SYSTEM_TIME", enc_system_time, 1.0, 1.0),
-    StreamDef("GPS_RAW_INT", enc_gps_raw_int, 5.0, 2.0),
-    StreamDef("ATTITUDE", enc_attitude, 100.0, 4.0),
+    StreamDef("SYS_STATUS", enc_sys_status, 5.0, 0.0),
+    StreamDef("SYSTEM_TIME", enc_system_time, 1.0, 0.0),
+    StreamDef("GPS_RAW_INT", enc_gps_raw_int, 10.0, 0.0),
+    StreamDef("ATTITUDE", enc_attitude, 100.0, 0.0),
     StreamDef("ATTITUDE_QUATERNION", enc_attitude_quaternion, 50.0, 0.0),
-    StreamDef("LOCAL_POSITION_NED", enc_local_position_ned, 30.0, 4.0),
-    StreamDef("GLOBAL_POSITION_INT", enc_global_position_int, 50.0, 4.0),
-    StreamDef("VFR_HUD", enc_vfr_hud, 4.0, 4.0),
+    StreamDef("LOCAL_POSITION_NED", enc_local_position_ned, 30.0, 0.0),
+    StreamDef("GLOBAL_POSITION_INT", enc_global_position_int, 50.0, 0.0),
+    StreamDef("VFR_HUD", enc_vfr_hud, 10.0, 0.0),
     StreamDef("ALTITUDE", enc_altitude, 10.0, 0.0),
-    StreamDef("BATTERY_STATUS", enc_battery_status, 0.5, 1.0),
-    StreamDef("EXTENDED_SYS_STATE", enc_extended_sys_state, 5.0, 1.0),
-    StreamDef("HOME_POSITION", enc_home_position, 0.5, 0.2),
-    StreamDef("POSITION_TARGET_LOCAL_NED", enc_position_target_local_ned, 10.0, 4.0),
-    StreamDef("EKF_STATUS_REPORT", enc_ekf_status_report, 0.0, 2.0),
+    StreamDef("BATTERY_STATUS", enc_battery_status, 0.5, 0.0),
+    StreamDef("EXTENDED_SYS_STATE", enc_extended_sys_state, 5.0, 0.0),
+    StreamDef("HOME_POSITION", enc_home_position, 0.5, 0.0),
+    StreamDef("POSITION_TARGET_LOCAL_NED", enc_position_target_local_ned, 10.0, 0.0),
+    StreamDef("EKF_STATUS_REPORT", enc_ekf_status_report, 0.0, 0.0),
+    StreamDef("TIMESYNC", enc_timesync, 10.0, 0.1),
 )
 STREAMS_BY_ID: dict[int, StreamDef] = {packer(d.name).msgid: d for d in STREAMS}
 STREAMS_BY_NAME: dict[str, StreamDef] = {d.name: d for d in STREAMS}
 
-# ArduPilot's REQUEST_DATA_STREAM groups (GCS_MAVLINK stream ids) -> messages they switch.
+# ArduPilot's REQUEST_DATA_STREAM groups (GCS_MAVLINK stream ids) -> the emulated messages they
+# switch (Copter 4.7, measured with MAV_DATA_STREAM_ALL; EXTENDED_SYS_STATE, HOME_POSITION and
+# POSITION_TARGET_LOCAL_NED are in none: ask for them with SET_MESSAGE_INTERVAL).
 AP_DATA_STREAM_GROUPS: dict[int, tuple[str, ...]] = {
     1: (),  # RAW_SENSORS: nothing emulated
-    2: ("SYS_STATUS", "GPS_RAW_INT", "POSITION_TARGET_LOCAL_NED", "EKF_STATUS_REPORT"),
+    2: ("SYS_STATUS", "GPS_RAW_INT"),  # EXTENDED_STATUS
     3: (),  # RC_CHANNELS
     6: ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"),  # POSITION
     10: ("ATTITUDE",),  # EXTRA1
     11: ("VFR_HUD",),  # EXTRA2
-    12: ("BATTERY_STATUS", "SYSTEM_TIME", "EXTENDED_SYS_STATE"),  # EXTRA3
+    12: ("BATTERY_STATUS", "SYSTEM_TIME", "EKF_STATUS_REPORT"),  # EXTRA3
 }
 AP_DATA_STREAM_GROUPS[0] = tuple(
     sorted({m for group in AP_DATA_STREAM_GROUPS.values() for m in group})

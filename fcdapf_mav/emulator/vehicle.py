@@ -1,11 +1,12 @@
-"""One emulated vehicle: its MAVLink state machine on top of a one-vehicle ``Fleet``.
+"""One emulated vehicle: its MAVLink state machine on top of its row of the emulator's ``Fleet``.
 
 What both autopilots do alike lives here: target filtering, signing, commands and their acks,
 arming rules, parameters, telemetry, timesync, the minimal mission protocol. Where PX4 and
 ArduPilot differ the vehicle asks its ``Flavour`` (px4.py, ardupilot.py).
 
-The scheduler (emulator.py) owns time and calls, per tick: ``pre_step(t)`` (mode logic,
-failsafes), ``step()`` (physics), ``post_step(t)`` (telemetry). Incoming frames are handled as soon
+The scheduler (emulator.py) owns time and calls, per tick: ``pre_step(t)`` of every vehicle
+(mode logic, failsafes), one ``Fleet.step`` for all of them (physics, :mod:`.fleet_slot`), then
+``post_step(t)`` of every vehicle (telemetry). Incoming frames are handled as soon
 as they are read, at the current vehicle time, so acks never wait for a tick.
 """
 
@@ -15,12 +16,12 @@ import logging
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from fcdapf_mav.control.api import Behaviour
 from fcdapf_mav.control.errors import BehaviourError, NonFiniteStateError, SetpointError
-from fcdapf_mav.control.fleet import Fleet
 from fcdapf_mav.emulator import telemetry as tm
 from fcdapf_mav.emulator.codec import (
     DecodeError,
@@ -31,20 +32,25 @@ from fcdapf_mav.emulator.codec import (
     mavlink,
     packer,
 )
+from fcdapf_mav.emulator.commands import run_command
 from fcdapf_mav.emulator.config import EmulatorConfig
 from fcdapf_mav.emulator.errors import EmulatorConfigError
 from fcdapf_mav.emulator.flavour import (
     MAV_RESULT_ACCEPTED,
-    MAV_RESULT_FAILED,
-    MAV_RESULT_UNSUPPORTED,
+    MAV_RESULT_COMMAND_UNSUPPORTED_MAV_FRAME,
     Flavour,
 )
+from fcdapf_mav.emulator.fleet_slot import FleetSlot
 from fcdapf_mav.emulator.link import Link
 from fcdapf_mav.emulator.modes import FlightMode, ModeKind
-from fcdapf_mav.emulator.params import ParamSetError, ParamTable
+from fcdapf_mav.emulator.params import ParamSetError, ParamTable, ParamTypeMismatch
 from fcdapf_mav.emulator.setpoints import Setpoint
+from fcdapf_mav.emulator.snapshot import fill_snapshot
 from fcdapf_mav.geo import GeoPoint, ned_to_geodetic
-from fcdapf_mav.state import PHI, PSI, THETA, VN, X
+from fcdapf_mav.state import PSI, X
+
+if TYPE_CHECKING:
+    from fcdapf_mav.control.fleet import Fleet
 
 log = logging.getLogger(__name__)
 
@@ -54,32 +60,9 @@ Msg = mavlink.MAVLink_message
 COMP_ID = 1
 MAV_TYPE_QUADROTOR = 2
 MAV_TYPE_GCS = 6
-FORCE_MAGIC = 21196.0
-"""param2 of MAV_CMD_COMPONENT_ARM_DISARM that skips the checks."""
-
-MAV_STATE_STANDBY = 3
-MAV_STATE_ACTIVE = 4
-MAV_STATE_CRITICAL = 5
-LANDED_ON_GROUND = 1
-LANDED_IN_AIR = 2
-LANDED_TAKEOFF = 3
-LANDED_LANDING = 4
-
-CMD_NAV_LOITER_UNLIM = 17
-CMD_NAV_RETURN_TO_LAUNCH = 20
-CMD_NAV_LAND = 21
-CMD_NAV_TAKEOFF = 22
-CMD_DO_SET_MODE = 176
-CMD_COMPONENT_ARM_DISARM = 400
-CMD_GET_MESSAGE_INTERVAL = 510
-CMD_SET_MESSAGE_INTERVAL = 511
-CMD_REQUEST_MESSAGE = 512
-CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
 
 PARAMS_PER_TICK = 20
 """PARAM_VALUEs of a PARAM_REQUEST_LIST sent per scheduler tick (keeps the tick bounded)."""
-NOMINAL_CELL_V = 3.7
-"""Nominal LiPo cell voltage (V) for mAh <-> J."""
 
 
 @dataclass(slots=True)
@@ -107,11 +90,6 @@ def _f(value: float) -> float:
     return float(value)
 
 
-def _i(value: float, default: int = 0) -> int:
-    """A command parameter as an int (NaN / inf -> ``default``)."""
-    return int(value) if math.isfinite(value) else default
-
-
 class EmulatedVehicle:
     """A MAVLink autopilot around one simulated quadrotor."""
 
@@ -122,6 +100,7 @@ class EmulatedVehicle:
         flavour: Flavour,
         links: list[Link],
         start_unix_s: float,
+        fleet: Fleet,
     ) -> None:
         self.index = index
         self.sysid = index + 1
@@ -140,15 +119,10 @@ class EmulatedVehicle:
         to it."""
         self.home_local_ned_m = start if shared else (0.0, 0.0, 0.0)
         """Home in the local frame (m NED)."""
-        self.fleet = Fleet(
-            1,
-            airframe=config.airframe,
-            params=config.control_params,
-            dt_s=config.dt_s,
-            pos_ned=[self.home_local_ned_m],
-            yaw_rad=[config.start_yaw(index)],
-        )
-        overrides = dict(config.params)
+        self.fleet = FleetSlot(fleet, index)
+        """This vehicle's row of the emulator's shared fleet (stepped by the emulator)."""
+        self.fleet.reset(0, self.home_local_ned_m, config.start_yaw(index))
+        overrides = {**flavour.param_defaults, **config.params}
         specs = flavour.param_specs(self.sysid)
         known = {s.name for s in specs} | set(self.fleet.param_names())
         unknown = sorted(set(overrides) - known)
@@ -168,11 +142,9 @@ class EmulatedVehicle:
         self.streams = {
             id(link): tm.StreamTable(flavour.name, dict(config.rates_hz)) for link in links
         }
-        self.signing: SigningState | None = (
-            SigningState(config.signing_key, flavour.allow_unsigned)
-            if config.signing_key is not None
-            else None
-        )
+        self.signing: SigningState | None = None
+        if config.signing_key is not None:
+            self.set_signing(SigningState(config.signing_key, flavour.allow_unsigned))
         self.counters = VehicleCounters()
         self.t_s = 0.0
         self.mode: FlightMode = flavour.boot_mode
@@ -180,6 +152,8 @@ class EmulatedVehicle:
         self.setpoint: Setpoint | None = None
         self.setpoint_t = -math.inf
         self.setpoint_frame = 1
+        self.target_stopped = False
+        """ArduPilot: the velocity target timed out and was replaced by a stop."""
         self.takeoff_alt_m = math.nan
         self.arm_t = -math.inf
         self.has_flown = False
@@ -189,7 +163,8 @@ class EmulatedVehicle:
         self._param_queue: deque[tuple[Link, int]] = deque()
         self._snap = tm.Snapshot()
         self._snap_t = -1.0
-        self._omega_max_sq = 4.0 * config.airframe.omega_max**2
+        self.omega_max_sq = 4.0 * config.airframe.omega_max**2
+        """Largest sum of squared rotor speeds (rad^2/s^2): VFR_HUD throttle 100 %."""
         self._handlers = {
             mavlink.MAVLINK_MSG_ID_HEARTBEAT: self._on_heartbeat,
             mavlink.MAVLINK_MSG_ID_COMMAND_LONG: self._on_command_long,
@@ -208,6 +183,14 @@ class EmulatedVehicle:
             mavlink.MAVLINK_MSG_ID_MISSION_COUNT: self._on_mission_count,
             mavlink.MAVLINK_MSG_ID_MISSION_CLEAR_ALL: self._on_mission_clear_all,
         }
+
+    def set_signing(self, state: SigningState | None) -> None:
+        """Install (or, with None, remove) the signing state; while it is on, only a verified
+        sender can become a UDP link's telemetry partner."""
+        self.signing = state
+        for link in self.links:
+            if hasattr(link, "partner_needs_signature"):
+                link.partner_needs_signature = state is not None
 
     # --- state views ----------------------------------------------------------------------------
     @property
@@ -307,6 +290,7 @@ class EmulatedVehicle:
         self.setpoint = sp
         self.setpoint_t = self.t_s
         self.setpoint_frame = frame
+        self.target_stopped = False
         self.counters.setpoints += 1
         return True
 
@@ -319,25 +303,33 @@ class EmulatedVehicle:
         self.flavour.on_mode_entered(self, mode)
 
     def request_mode(self, mode: FlightMode | None) -> int:
-        """A client's mode request: the COMMAND_ACK result."""
-        if mode is None or not self.flavour.can_enter(self, mode):
-            return self.flavour.refuse_result
-        if mode.kind == ModeKind.SETPOINT and self.sysid in self.cfg.refuse_offboard:
+        """A client's mode request: the COMMAND_ACK result (the flavour decides)."""
+        if (
+            mode is not None
+            and mode.kind == ModeKind.SETPOINT
+            and self.sysid in self.cfg.refuse_offboard
+        ):
             log.info("vehicle %d: %s refused (config refuse_offboard)", self.sysid, mode.name)
             return self.flavour.refuse_result
-        self.enter_mode(mode)
-        return MAV_RESULT_ACCEPTED
+        result, switch = self.flavour.mode_request(self, mode)
+        if switch and mode is not None:
+            self.enter_mode(mode)
+        return result
 
     def arm(self, force: bool = False) -> int:
         """Arm if the checks pass (``force`` skips them): the COMMAND_ACK result."""
         if self.armed:
             return MAV_RESULT_ACCEPTED
-        if not force and (not self.position_valid or not self.flavour.can_arm(self)):
-            return self.flavour.refuse_result
-        if not force and self.sysid in self.cfg.refuse_arm:
-            log.info(
-                "vehicle %d: arming refused: pre-arm check failed (config refuse_arm)", self.sysid
-            )
+        refused = not force and (
+            not self.position_valid
+            or not self.flavour.can_arm(self)
+            or (self.sysid in self.cfg.refuse_arm and self.t_s < self.cfg.refuse_arm_until_s)
+        )
+        if refused:
+            log.info("vehicle %d: arming refused in %s", self.sysid, self.mode.name)
+            text = self.flavour.arm_refusal_text(self)
+            if text is not None:
+                self.notice(text)
             return self.flavour.refuse_result
         self.fleet.arm(0)
         self.arm_t = self.t_s
@@ -388,14 +380,12 @@ class EmulatedVehicle:
                 self.has_flown = True
         self.flavour.tick(self, t_s)
 
-    def step(self, n_steps: int) -> None:
-        """Advance the physics by ``n_steps``; a numerical failure is counted, not raised."""
-        try:
-            self.fleet.step(n_steps)
-        except NonFiniteStateError as exc:
-            self.counters.physics_errors += 1
-            if self.counters.physics_errors == 1:
-                log.error("vehicle %d: %s", self.sysid, exc)
+    def physics_failed(self, exc: NonFiniteStateError) -> None:
+        """The shared fleet's step found this vehicle's state non-finite: counted, not raised
+        (the kernel leaves it where it was and steps the others)."""
+        self.counters.physics_errors += 1
+        if self.counters.physics_errors == 1:
+            log.error("vehicle %d: %s", self.sysid, exc)
 
     def post_step(self, t_s: float) -> None:
         """Send what is due at ``t_s`` (telemetry, queued parameters)."""
@@ -418,87 +408,9 @@ class EmulatedVehicle:
         """This vehicle now, in MAVLink units (cached per vehicle time)."""
         if self._snap_t == self.t_s:
             return self._snap
-        s = self._snap
-        t = self.t_s
-        row = self.fleet.state[0].tolist()
-        s.t_s = t
-        s.boot_ms = int(t * 1000.0) & 0xFFFFFFFF
-        s.usec = int(t * 1e6)
-        s.unix_usec = int((self.start_unix_s + t) * 1e6)
-        s.north_m, s.east_m, s.down_m = row[X], row[X + 1], row[X + 2]
-        s.vn_m_s, s.ve_m_s, s.vd_m_s = row[VN], row[VN + 1], row[VN + 2]
-        s.roll_rad, s.pitch_rad, s.yaw_rad = row[PHI], row[THETA], row[PSI]
-        s.p_rad_s, s.q_rad_s, s.r_rad_s = row[9], row[10], row[11]
-        lat, lon, alt = ned_to_geodetic(s.north_m, s.east_m, s.down_m, self.origin)
-        s.lat_e7, s.lon_e7, s.alt_amsl_m = round(lat * 1e7), round(lon * 1e7), alt
-        s.home_lat_e7 = round(self.home.lat_deg * 1e7)
-        s.home_lon_e7 = round(self.home.lon_deg * 1e7)
-        s.home_alt_m = self.home.alt_m
-        s.home_ned_m = self.home_local_ned_m
-        s.autopilot = self.flavour.autopilot
-        armed = self.armed
-        s.base_mode = 1 | (128 if armed else 0)
-        s.custom_mode = self.mode.custom_mode
-        s.system_status = (
-            MAV_STATE_CRITICAL
-            if self.failsafe
-            else (MAV_STATE_ACTIVE if armed else MAV_STATE_STANDBY)
-        )
-        s.landed_state = self._landed_state()
-        s.vtol_state = self.flavour.vtol_state
-        ready = self.position_valid
-        not_ready = tm.SENSORS_PRESENT & ~tm.SENSORS_NOT_READY
-        s.sensors_health = tm.SENSORS_PRESENT if ready else not_ready
-        s.gps_fix = 3 if ready else 1
-        s.satellites = 12 if ready else 3
-        self._battery(s)
-        omega = self.fleet.omega[0]
-        s.throttle_pct = min(100, int(100.0 * float(np.dot(omega, omega)) / self._omega_max_sq))
-        dropped = self.dropped_total()
-        received = max(1, self.counters.rx_frames + dropped)
-        s.errors_comm = dropped
-        s.drop_rate_comm = min(10000, int(10000 * dropped / received))
-        sp = self.setpoint
-        s.target = None if sp is None else (1, sp.type_mask, sp.echo_values())
-        self._snap_t = t
-        return s
-
-    def _landed_state(self) -> int:
-        if self.landed:
-            return LANDED_ON_GROUND
-        beh = self.behaviour
-        if beh == Behaviour.TAKEOFF and not self.behaviour_done:
-            return LANDED_TAKEOFF
-        if beh == Behaviour.LAND:
-            return LANDED_LANDING
-        return LANDED_IN_AIR
-
-    def battery_capacity_mah(self) -> float:
-        """Battery capacity (mAh) from the flavour's parameter."""
-        name = "BAT1_CAPACITY" if "BAT1_CAPACITY" in self.params else "BATT_CAPACITY"
-        return self.params.get(name)
-
-    def battery_cells(self) -> int:
-        """Cells in series (PX4 BAT1_N_CELLS; 4 for the ArduPilot flavour)."""
-        return int(self.params.get("BAT1_N_CELLS")) if "BAT1_N_CELLS" in self.params else 4
-
-    def _battery(self, s: tm.Snapshot) -> None:
-        """Battery from the rotors' energy: electrical = mechanical / efficiency; linear V(SoC)."""
-        eta = self.cfg.battery_efficiency
-        cells = self.battery_cells()
-        capacity_j = self.battery_capacity_mah() * 1e-3 * 3600.0 * NOMINAL_CELL_V * cells
-        used_j = float(self.fleet.energy_j[0]) / eta
-        power_w = float(self.fleet.power_w[0]) / eta
-        soc = max(0.0, 1.0 - used_j / capacity_j)
-        cfg = self.cfg
-        empty, full = cfg.battery_cell_empty_v, cfg.battery_cell_full_v
-        volts = cells * (empty + (full - empty) * soc)
-        s.batt_voltage_v = volts
-        s.batt_current_a = power_w / volts
-        s.batt_remaining_pct = round(100.0 * soc)
-        s.batt_consumed_mah = used_j / (NOMINAL_CELL_V * cells) / 3.6
-        s.batt_energy_j = used_j
-        s.batt_time_remaining_s = int(soc * capacity_j / power_w) if power_w > 1.0 else 0
+        fill_snapshot(self, self._snap)
+        self._snap_t = self.t_s
+        return self._snap
 
     def dropped_total(self) -> int:
         """Frames this vehicle threw away: link-level parse drops plus its own rejections."""
@@ -512,6 +424,12 @@ class EmulatedVehicle:
         seq = link.next_seq()
         link.queue(frame_v2(msgid, crc_extra, payload, seq, self.sysid, self.compid, self.signing))
         self.counters.tx_frames += 1
+
+    def notice(self, text: str, severity: int = 2) -> None:
+        """STATUSTEXT on every link (severity 2 = CRITICAL, as arming refusals are sent)."""
+        raw = text.encode()[:50]
+        for link in self.links:
+            self.send(link, "STATUSTEXT", [severity, raw, 0, 0])
 
     def send(self, link: Link, name: str, values: list) -> None:
         """Queue message ``name`` with field ``values`` (declaration order) on ``link``."""
@@ -570,10 +488,12 @@ class EmulatedVehicle:
         if frame.sysid == self.sysid and frame.compid == self.compid:
             c.rx_not_for_us += 1  # our own echo
             return
-        if self.signing is not None and not self.signing.accept(frame):
-            c.rx_signing_rejected += 1
-            return
-        link.note_sender(frame.src)
+        if self.signing is not None:
+            if not self.signing.accept(frame):
+                c.rx_signing_rejected += 1
+                return
+            if frame.signed:  # only a verified sender may become the telemetry partner
+                link.offer_partner(frame.src)
         handler = self._handlers.get(frame.msgid)
         if handler is None:
             c.rx_unhandled += 1
@@ -607,67 +527,17 @@ class EmulatedVehicle:
         if not self._for_me(msg.target_system, msg.target_component):
             self.counters.rx_not_for_us += 1
             return
+        frames = self.flavour.command_int_frames
+        if frames is not None and msg.frame not in frames:
+            self.counters.commands_unsupported += 1
+            self._ack(link, frame, msg.command, MAV_RESULT_COMMAND_UNSUPPORTED_MAV_FRAME)
+            return
         p = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
         self._command(msg.command, tuple(_f(x) for x in p), frame, link)
 
     def _command(self, command: int, p: tuple[float, ...], frame: Frame, link: Link) -> None:
         self.counters.commands += 1
-        if command == CMD_COMPONENT_ARM_DISARM:
-            force = p[1] == FORCE_MAGIC
-            result = self.arm(force) if p[0] >= 0.5 else self.disarm(force)
-        elif command == CMD_DO_SET_MODE:
-            result = self.request_mode(self.flavour.mode_from_command(p[0], p[1], p[2]))
-        elif command == CMD_NAV_TAKEOFF:
-            result = self.flavour.takeoff(self, p[6])
-        elif command == CMD_NAV_LAND:
-            result = self.request_mode(self.flavour.mode_for(ModeKind.LAND))
-        elif command == CMD_NAV_RETURN_TO_LAUNCH:
-            result = self.request_mode(self.flavour.mode_for(ModeKind.RTL))
-        elif command == CMD_NAV_LOITER_UNLIM:
-            result = self.request_mode(self.flavour.mode_for(ModeKind.HOLD))
-        elif command == CMD_SET_MESSAGE_INTERVAL:
-            result = self._set_message_interval(link, _i(p[0], -1), p[1])
-        elif command == CMD_GET_MESSAGE_INTERVAL:
-            result = self._get_message_interval(link, _i(p[0], -1))
-        elif command == CMD_REQUEST_MESSAGE:
-            result = self._request_message(link, _i(p[0], -1), p[1])
-        elif command == CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-            self.send_autopilot_version(link)
-            result = MAV_RESULT_ACCEPTED
-        else:
-            self.counters.commands_unsupported += 1
-            result = MAV_RESULT_UNSUPPORTED
-        self._ack(link, frame, command, result)
-
-    def _set_message_interval(self, link: Link, msgid: int, interval_us: float) -> int:
-        d = tm.STREAMS_BY_ID.get(msgid)
-        if d is None or d.name == "HEARTBEAT" or not math.isfinite(interval_us):
-            return MAV_RESULT_FAILED
-        table = self.streams[id(link)]
-        if interval_us < 0:
-            table.set_rate(d.name, 0.0)
-        elif interval_us == 0:
-            table.set_default(d.name)
-        else:
-            table.set_rate(d.name, 1e6 / max(interval_us, 1000.0), now_s=self.t_s)
-        return MAV_RESULT_ACCEPTED
-
-    def _get_message_interval(self, link: Link, msgid: int) -> int:
-        d = tm.STREAMS_BY_ID.get(msgid)
-        interval = 0 if d is None else self.streams[id(link)].interval_us(d.name)
-        self.send(link, "MESSAGE_INTERVAL", [max(0, msgid) & 0xFFFF, interval])
-        return MAV_RESULT_ACCEPTED
-
-    def _request_message(self, link: Link, msgid: int, p2: float) -> int:
-        if msgid == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
-            self.send_autopilot_version(link)
-            return MAV_RESULT_ACCEPTED
-        if msgid == mavlink.MAVLINK_MSG_ID_MESSAGE_INTERVAL:
-            return self._get_message_interval(link, _i(p2, -1))
-        d = tm.STREAMS_BY_ID.get(msgid)
-        if d is not None and self.send_now(link, d.name):
-            return MAV_RESULT_ACCEPTED
-        return self.flavour.unknown_request_result
+        self._ack(link, frame, command, run_command(self, command, p, link))
 
     def _on_set_mode(self, msg: Msg, frame: Frame, link: Link) -> None:
         if not self._for_me(msg.target_system):
@@ -718,6 +588,8 @@ class EmulatedVehicle:
         except ParamSetError as exc:
             self.counters.params_rejected += 1
             log.info("vehicle %d: PARAM_SET refused: %s", self.sysid, exc)
+            if isinstance(exc, ParamTypeMismatch) and not self.flavour.answers_param_type_mismatch:
+                return  # PX4 logs the mismatch and sends nothing
         self._send_param(link, name)
 
     def _on_timesync(self, msg: Msg, frame: Frame, link: Link) -> None:
@@ -734,12 +606,12 @@ class EmulatedVehicle:
             return
         key = bytes(msg.secret_key)
         if not any(key):
-            self.signing = None
+            self.set_signing(None)
             log.info("vehicle %d: signing disabled by SETUP_SIGNING", self.sysid)
             return
         state = SigningState(key, self.flavour.allow_unsigned)
         state.timestamp = max(state.timestamp, int(msg.initial_timestamp))
-        self.signing = state
+        self.set_signing(state)
         log.info("vehicle %d: signing key installed by SETUP_SIGNING", self.sysid)
 
     def _on_request_data_stream(self, msg: Msg, frame: Frame, link: Link) -> None:
@@ -747,7 +619,8 @@ class EmulatedVehicle:
             self.counters.rx_not_for_us += 1
             return
         names = tm.AP_DATA_STREAM_GROUPS.get(msg.req_stream_id)
-        if names is None:
+        if names is None or not self.flavour.honours_request_data_stream:
+            self.counters.rx_unhandled += 1
             return
         hz = float(msg.req_message_rate) if msg.start_stop else 0.0
         table = self.streams[id(link)]

@@ -18,12 +18,15 @@ For a mission without connection strings the run starts the emulator in-process 
 Test hooks (``refuse_arm``, ``refuse_offboard``, parameters, ...) pass through as
 ``EmulatorConfig`` fields in ``options``.
 
-**Lockstep** (``lockstep=True``): the emulator runs on its manual clock. A :class:`Pacer` thread
-advances it tick by tick at ``speedup`` x real time while the vehicles connect, take off and land;
-during planning the runner owns time instead (:meth:`EmulatorHandle.take_time`): it advances the
-emulator one planning period, waits until every link has that instant's telemetry, plans, and waits
-until every vehicle has applied the new setpoint before advancing again - exactly the offline
-simulator's loop, over MAVLink, deterministic and as fast as the machine allows.
+**Lockstep** (``lockstep=True``): the emulator runs on its manual clock. With ``paced=False``
+it stands still until the ground station's driver (``gcs.lockstep.Lockstep``, which reads this
+handle as its ``World``: tick, byte counters, pass listener) advances it whenever everything at
+the current instant was handled: deterministic from the first heartbeat to the last landing.
+Paced (MAVSDK links): a :class:`Pacer` thread advances it tick by tick at ``speedup`` x real
+time while the vehicles connect, take off and land; during planning the runner owns time
+instead (:meth:`EmulatorHandle.take_time`): it advances the emulator one planning period, waits
+until every link has that instant's telemetry, plans, and waits until every vehicle has applied
+the new setpoint before advancing again.
 """
 
 from __future__ import annotations
@@ -40,6 +43,11 @@ from fcdapf_mav.gcs.errors import GcsError
 
 logger = logging.getLogger(__name__)
 
+LOCKSTEP_TICK_S = 0.01
+"""The emulator's scheduler tick (``EmulatorConfig.tick_s`` default): the telemetry period the
+runner asks for in lockstep, one LOCAL_POSITION_NED per tick."""
+LOCKSTEP_WAIT_S = 10.0
+"""Lockstep: wall seconds to wait for a tick's telemetry or a setpoint's application."""
 TRAFFIC_WAIT_EPOCH_S = 1.0e9
 """Traffic epoch before the planning start: far ahead, so every target waits at its first
 waypoint until :meth:`EmulatorHandle.start_world` moves the epoch to the planning start."""
@@ -118,7 +126,8 @@ class EmulatorHandle:
 
     @property
     def lockstep(self) -> bool:
-        """True when the runner steps the emulator's clock while planning."""
+        """True when the paced lockstep runs: the runner steps the emulator's clock while
+        planning, a pacer the rest of the time."""
         return self.pacer is not None
 
     def start_world(self) -> float:
@@ -134,10 +143,16 @@ class EmulatorHandle:
         """Lockstep: the caller advances the clock from now on (see :meth:`advance`)."""
         if self.pacer is not None:
             self.pacer.pause()
+            hold = getattr(self.clock, "hold", None)
+            if hold is not None:
+                hold()
 
     def release_time(self) -> None:
         """Lockstep: the pacer advances the clock again."""
         if self.pacer is not None:
+            release = getattr(self.clock, "release", None)
+            if release is not None:
+                release()
             self.pacer.resume()
 
     def advance(self, seconds: float) -> float:
@@ -157,6 +172,56 @@ class EmulatorHandle:
 
         return bool(self.emulator.call(check))
 
+    def await_tick_telemetry(self, links: list[Any], interrupt: threading.Event) -> None:
+        """Lockstep: every link of ``links`` holds the LOCAL_POSITION_NED of the current tick."""
+        boot_ms = round(self.vehicle_time_s() * 1000.0)
+        _await_wall(
+            f"LOCAL_POSITION_NED of vehicle time {boot_ms} ms",
+            lambda: all(link.state().local_boot_ms >= boot_ms - 2 for link in links),
+            interrupt,
+        )
+
+    def await_applied(
+        self, pushed: list[tuple[int, np.ndarray]], interrupt: threading.Event
+    ) -> None:
+        """Lockstep: every vehicle ``i`` of ``pushed`` applied the setpoint just pushed to it."""
+        t = self.vehicle_time_s()
+        _await_wall(
+            f"setpoints applied at vehicle time {t:.2f} s",
+            lambda: all(self.setpoint_applied(i, t, p) for i, p in pushed),
+            interrupt,
+        )
+
+    # --- the lockstep driver's view (``gcs.lockstep.World``) ------------------------------------
+    @property
+    def tick_s(self) -> float:
+        """The emulator's scheduler tick (s): the step of its manual clock."""
+        return float(self.emulator.config.tick_s)
+
+    @property
+    def max_batch_ticks(self) -> int:
+        """Ticks one scheduler pass runs before it flushes: the longest step that no client
+        sees half of."""
+        from fcdapf_mav.emulator.emulator import MAX_TICKS_PER_PASS
+
+        return MAX_TICKS_PER_PASS
+
+    def io_settled(self, links: list[Any]) -> bool:
+        """Every byte between the ground station's ``links`` (link ``i`` talks to vehicle
+        ``i``) and the emulator arrived and was handled: each link handled all its vehicle's
+        endpoint sent, and the emulator read (and answered in the same pass) all each link
+        sent. Read under the scheduler lock: a pass is either not begun or flushed."""
+        with self.emulator.lock:
+            for i, link in enumerate(links):
+                c = self.emulator.vehicles[i].links[0].counters
+                if c.tx_bytes != link.rx_bytes_handled or c.rx_bytes != link.tx_bytes_sent:
+                    return False
+        return True
+
+    def on_pass(self, callback: Any) -> None:
+        """Call ``callback()`` after every scheduler pass of the manual clock (None: stop)."""
+        self.emulator.pass_listener = callback
+
     def stop(self) -> None:
         """Stop the pacer and the emulator (idempotent on its side)."""
         if self.pacer is not None:
@@ -164,25 +229,35 @@ class EmulatorHandle:
         self.emulator.stop()
 
 
-def emulator_config(mission: Any, speedup: float, **options: Any) -> Any:
-    """The ``EmulatorConfig`` that flies ``mission`` (opens nothing)."""
-    try:
-        from fcdapf_mav.emulator.config import PX4_SITL_HOME, EmulatorConfig
-        from fcdapf_mav.emulator.errors import EmulatorConfigError
-        from fcdapf_mav.emulator.harness import free_udp_ports
-        from fcdapf_mav.emulator.traffic import TrafficSpec
-    except ImportError as exc:  # pragma: no cover - the emulator ships with the package
-        raise EmulatorUnavailable(
-            f"the built-in emulator cannot be imported ({exc}); give every "
-            "vehicle a connection to fly external vehicles"
-        ) from exc
+def _await_wall(what: str, predicate: Any, interrupt: threading.Event) -> None:
+    """Lockstep: poll ``predicate`` (vehicle time is held, so the bound is wall time).
+
+    Raises:
+        MissionAborted: interrupted, or ``what`` not seen within ``LOCKSTEP_WAIT_S``.
+    """
+    import time
+
+    from fcdapf_mav.gcs.errors import MissionAborted
+
+    deadline = time.monotonic() + LOCKSTEP_WAIT_S
+    while not predicate():
+        if interrupt.is_set():
+            raise MissionAborted("interrupted (Ctrl-C / SIGTERM)")
+        if time.monotonic() > deadline:
+            raise MissionAborted(f"lockstep: {what} not seen within {LOCKSTEP_WAIT_S:g} s")
+        interrupt.wait(0.0002)
+
+
+def traffic_specs(mission: Any) -> tuple[Any, ...]:
+    """The scenario's moving obstacles as emulator ``TrafficSpec`` (ICAO
+    ``ADSB_ICAO_BASE + j`` for obstacle ``j``, at flight altitude): what the built-in emulator
+    and the simulated ADS-B receiver (``traffic_source``) publish."""
+    from fcdapf_mav.emulator.traffic import TrafficSpec
     from fcdapf_mav.gcs.scenario_adapter import ADSB_ICAO_BASE
 
     sc = mission.scenario
-    n = sc.n
-    home = PX4_SITL_HOME if mission.home is None else mission.home
     alt = float(sc.world.altitude_m)
-    traffic = tuple(
+    return tuple(
         TrafficSpec(
             icao=ADSB_ICAO_BASE + j,
             waypoints_ne_m=tuple((float(p[0]), float(p[1])) for p in ob.waypoints_ne_m),
@@ -193,6 +268,23 @@ def emulator_config(mission: Any, speedup: float, **options: Any) -> Any:
         )
         for j, ob in enumerate(sc.world.moving.obstacles)
     )
+
+
+def emulator_config(mission: Any, speedup: float, **options: Any) -> Any:
+    """The ``EmulatorConfig`` that flies ``mission`` (opens nothing)."""
+    try:
+        from fcdapf_mav.emulator.config import PX4_SITL_HOME, EmulatorConfig
+        from fcdapf_mav.emulator.errors import EmulatorConfigError
+        from fcdapf_mav.emulator.harness import free_udp_ports
+    except ImportError as exc:  # pragma: no cover - the emulator ships with the package
+        raise EmulatorUnavailable(
+            f"the built-in emulator cannot be imported ({exc}); give every "
+            "vehicle a connection to fly external vehicles"
+        ) from exc
+    sc = mission.scenario
+    n = sc.n
+    home = PX4_SITL_HOME if mission.home is None else mission.home
+    traffic = traffic_specs(mission)
     kwargs: dict[str, Any] = {
         "n_vehicles": n,
         "autopilot": mission.emulator_autopilot,
@@ -203,6 +295,14 @@ def emulator_config(mission: Any, speedup: float, **options: Any) -> Any:
         "traffic": traffic,
         "traffic_epoch_s": TRAFFIC_WAIT_EPOCH_S,
     }
+    keys = {k.key for k in (mission.signing_of(i) for i in range(n)) if k is not None}
+    if len(keys) > 1:
+        raise EmulatorUnavailable(
+            "the built-in emulator takes one signing key for all its vehicles; the mission "
+            "gives several (per-vehicle signing needs external vehicles)"
+        )
+    if keys:
+        kwargs["signing_key"] = keys.pop()
     if mission.emulator_autopilot == "px4":
         # PX4 SITL's offboard link: the vehicle sends to a UDP port the ground station binds
         kwargs.update(remote_ports=tuple(free_udp_ports(n)), local_port_base=0)
@@ -216,10 +316,14 @@ def emulator_config(mission: Any, speedup: float, **options: Any) -> Any:
         raise EmulatorUnavailable(f"cannot configure the built-in emulator: {exc}") from exc
 
 
-def start(mission: Any, speedup: float, lockstep: bool = False, **options: Any) -> EmulatorHandle:
+def start(
+    mission: Any, speedup: float, lockstep: bool = False, paced: bool = True, **options: Any
+) -> EmulatorHandle:
     """Start the in-process emulator for ``mission``; returns its handle.
 
     ``options`` are extra ``EmulatorConfig`` fields (e.g. ``refuse_arm=(2,)`` in tests).
+    ``lockstep`` with ``paced=False``: the manual clock stands still until the caller's
+    driver (``gcs.lockstep.Lockstep``) advances it; no pacer.
     """
     from fcdapf_mav.emulator import Emulator
 
@@ -229,7 +333,7 @@ def start(mission: Any, speedup: float, lockstep: bool = False, **options: Any) 
     emu = Emulator(cfg)
     emu.start()
     pacer = None
-    if lockstep:
+    if lockstep and paced:
         pacer = Pacer(emu, speedup)
         pacer.start()
     connections = emu.connection_strings()

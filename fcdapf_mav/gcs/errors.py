@@ -4,28 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-MAV_RESULT_NAMES = {
-    0: "ACCEPTED",
-    1: "TEMPORARILY_REJECTED",
-    2: "DENIED",
-    3: "UNSUPPORTED",
-    4: "FAILED",
-    5: "IN_PROGRESS",
-    6: "CANCELLED",
-    7: "COMMAND_LONG_ONLY",
-    8: "COMMAND_INT_ONLY",
-    9: "COMMAND_UNSUPPORTED_MAV_FRAME",
-}
-
-MAV_CMD_NAMES = {
-    16: "NAV_WAYPOINT",
-    21: "NAV_LAND",
-    22: "NAV_TAKEOFF",
-    176: "DO_SET_MODE",
-    400: "COMPONENT_ARM_DISARM",
-    511: "SET_MESSAGE_INTERVAL",
-    512: "REQUEST_MESSAGE",
-}
+from fcdapf_mav.gcs.links.codec import command_name, result_name
 
 
 class GcsError(RuntimeError):
@@ -57,7 +36,8 @@ class CommandRefused(GcsError):
     """The vehicle answered a command with a result other than ACCEPTED.
 
     Attributes:
-        command: MAV_CMD id; ``result``: the vehicle's MAV_RESULT code; ``params``: the 7 params.
+        command: MAV_CMD id; ``result``: the vehicle's MAV_RESULT code; ``params``: the 7 params;
+        ``said``: the vehicle's last STATUSTEXT, when it explains the refusal.
     """
 
     def __init__(
@@ -67,15 +47,20 @@ class CommandRefused(GcsError):
         result: int,
         params: tuple[float, ...] = (),
         what: str = "",
+        said: str = "",
     ) -> None:
         self.command = command
         self.result = result
+        self.said = said
+        self.result_name = result_name(result)
         self.params = params
-        cname = MAV_CMD_NAMES.get(command, str(command))
-        rname = MAV_RESULT_NAMES.get(result, str(result))
+        cname = command_name(command)
+        rname = self.result_name
         doing = f"{what} " if what else ""
+        tail = f"; the vehicle said {said!r}" if said else ""
         super().__init__(
-            f"{doing}refused: MAV_CMD_{cname} ({command}) answered MAV_RESULT_{rname} ({result})",
+            f"{doing}refused: MAV_CMD_{cname} ({command}) answered MAV_RESULT_{rname} "
+            f"({result}){tail}",
             vehicle,
         )
 
@@ -83,13 +68,22 @@ class CommandRefused(GcsError):
 class CommandTimeout(GcsError):
     """A command was sent ``attempts`` times and never acknowledged."""
 
-    def __init__(self, vehicle: str, command: int, attempts: int, timeout_s: float) -> None:
+    def __init__(
+        self,
+        vehicle: str,
+        command: int,
+        attempts: int,
+        timeout_s: float,
+        hint: str = "",
+        what: str = "",
+    ) -> None:
         self.command = command
         self.attempts = attempts
-        cname = MAV_CMD_NAMES.get(command, str(command))
+        cname = command_name(command)
+        why = hint or "check the link and the vehicle's system id"
+        sent = what or f"MAV_CMD_{cname} ({command})"
         super().__init__(
-            f"MAV_CMD_{cname} ({command}) not acknowledged after {attempts} attempts "
-            f"of {timeout_s:g} s each; check the link and the vehicle's system id",
+            f"{sent} not acknowledged after {attempts} attempts of {timeout_s:g} s each; {why}",
             vehicle,
         )
 

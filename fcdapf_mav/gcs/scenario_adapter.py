@@ -1,9 +1,6 @@
-"""The one place where the ground station meets the planner library.
+"""Where the running ground station meets the planner library (the mission's scenario is loaded
+and checked by ``gcs/mission.py`` through the planner's own loader):
 
-* :func:`load` - the mission's ``scenario`` (a file name relative to the mission, or an inline
-  mapping in the planner's scenario format) through ``fcdapf_mav.planner.scenario``; its
-  ``ScenarioError`` becomes a :class:`~fcdapf_mav.gcs.mission.MissionError` whose key path is
-  prefixed with ``scenario.`` so it points into the mission file;
 * :func:`make_planner` - the scenario's algorithm, wrapped as :class:`GcsPlanner`;
 * :func:`make_guard` - the final setpoint check (map box, altitude band, static obstacles);
 * :func:`export_context` - names, slots, map and tolerances for the log export.
@@ -15,124 +12,13 @@ the ground station observes them only as ADSB_VEHICLE traffic, whose ICAO addres
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 ADSB_ICAO_BASE = 0xFCD000
 """ICAO address of moving obstacle 0 as published by the emulator (j-th: base + j)."""
-
-
-def _scenario_module() -> Any:
-    from fcdapf_mav.planner import scenario
-
-    return scenario
-
-
-def load(raw: Any, key: str, source: str, base_dir: Path | None) -> Any:
-    """Validate the mission's scenario with the planner's loader."""
-    from fcdapf_mav.gcs.mission import MissionError
-    from fcdapf_mav.planner.errors import PlannerError, ScenarioError
-
-    sc = _scenario_module()
-    try:
-        if isinstance(raw, str):
-            path = Path(raw)
-            if not path.is_absolute() and base_dir is not None:
-                path = base_dir / path
-            if not path.is_file():
-                raise MissionError(
-                    key,
-                    raw,
-                    "the path of a planner scenario file (relative to "
-                    "the mission file) or an inline scenario mapping",
-                    source,
-                )
-            scenario = sc.load_scenario(path)
-            check_reachable(scenario, key, source)
-            return scenario
-        if isinstance(raw, dict):
-            scenario = sc.scenario_from_mapping(raw, source=source)
-            check_reachable(scenario, key, source)
-            return scenario
-    except ScenarioError as exc:
-        inner = exc.key_path
-        where = f"{key}.{inner}" if isinstance(raw, dict) else f"{key} ({exc.source}): {inner}"
-        raise MissionError(where, exc.value, exc.expected, source) from None
-    except PlannerError as exc:
-        raise MissionError(
-            key, "<scenario>", f"a scenario the planner accepts ({exc})", source
-        ) from None
-    raise MissionError(key, raw, "a scenario file name or an inline scenario mapping", source)
-
-
-def explicit_planner_period_s(raw: Any, base_dir: Path | None) -> float | None:
-    """``algorithm.params.planner_period_s`` as written in the mission's scenario (inline or
-    file), or None when the scenario leaves it to the default. Call after :func:`load`."""
-    doc = raw
-    if isinstance(raw, str):
-        path = Path(raw)
-        if not path.is_absolute() and base_dir is not None:
-            path = base_dir / path
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
-    try:
-        value = doc["algorithm"]["params"]["planner_period_s"]
-    except (KeyError, TypeError):
-        return None
-    return float(value)
-
-
-def with_planner_period(scenario: Any, period_s: float) -> Any:
-    """The scenario with the planner ticking every ``period_s`` (the ground station's planning
-    period); the offline-simulator step is shrunk to a divisor of it if needed."""
-    from dataclasses import replace
-
-    params = replace(scenario.params, planner_period_s=period_s)
-    dt = float(scenario.sim.dt_s)
-    ratio = period_s / dt
-    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-        first = max(1, math.ceil(ratio - 1e-9))
-        # prefer a step the 12-state model can take (a multiple of its 2 ms physics step)
-        steps = [k for k in range(first, first + 64) if _is_multiple(period_s / k, 0.002)]
-        dt = period_s / (steps[0] if steps else first)
-    return replace(scenario, params=params, sim=replace(scenario.sim, dt_s=dt))
-
-
-def _is_multiple(x: float, step: float) -> bool:
-    k = round(x / step)
-    return k >= 1 and abs(k * step - x) <= 1e-9
-
-
-def check_reachable(scenario: Any, key: str, source: str) -> None:
-    """Every goal must be reachable from its vehicle's start through free cells (geodesic)."""
-    from fcdapf_mav.gcs.mission import MissionError
-    from fcdapf_mav.planner.geodesic import geodesic_distance
-
-    w = scenario.world
-    free = ~w.static_occupancy()
-    shape = np.array(w.grid.shape) - 1
-    for i, v in enumerate(scenario.vehicles):
-        goal = np.minimum(w.grid.cell_of(np.asarray(scenario.goals_ne_m[i])), shape)
-        start = np.minimum(w.grid.cell_of(np.asarray(v.start_ne_m)), shape)
-        dist = geodesic_distance(free, (int(goal[0]), int(goal[1])), w.grid.cell_m)
-        if not np.isfinite(dist[int(start[0]), int(start[1])]):
-            xy = scenario.frame.from_ne(np.asarray(scenario.goals_ne_m[i])).round(2).tolist()
-            raise MissionError(
-                f"{key}.vehicles[{i}].goal_cells",
-                xy,
-                f"a goal reachable from {v.name}'s start through cells free of the inflated "
-                "static obstacles (the goal is walled in)",
-                source,
-            )
-
-
-def vehicle_names(scenario: Any) -> list[str]:
-    """Vehicle names in scenario order."""
-    return [str(v.name) for v in scenario.vehicles]
 
 
 @dataclass
@@ -176,7 +62,7 @@ class GcsPlanner:
 def make_planner(mission: Any) -> GcsPlanner:
     """Build the scenario's algorithm."""
     sc = mission.scenario
-    algo = sc.make_planner() if hasattr(sc, "make_planner") else _scenario_module().make_planner(sc)
+    algo = sc.make_planner()
     world = algo.world
     period = float(getattr(getattr(algo, "params", None), "planner_period_s", 0.1))
     return GcsPlanner(
@@ -252,4 +138,5 @@ def export_context(mission: Any) -> Any:
         home=mission.home,
         map_ne_m=(float(o[0]), float(o[0] + size[0]), float(o[1]), float(o[1] + size[1])),
         obstacles=circles,
+        mission_name=mission.name,
     )

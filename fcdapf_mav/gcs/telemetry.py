@@ -11,24 +11,28 @@ import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from fcdapf_mav.logs.mavmodes import is_armed, mode_name
 
 logger = logging.getLogger(__name__)
 
-# SYS_STATUS sensor bits (MAV_SYS_STATUS_SENSOR)
-SENSOR_GPS = 0x20
-SENSOR_PREARM_CHECK = 0x10000000
-# EKF_STATUS_REPORT flags (ArduPilot EKF_STATUS_FLAGS) needed before arming in GUIDED
-EKF_ATTITUDE = 1
-EKF_VELOCITY_HORIZ = 2
-EKF_POS_HORIZ_ABS = 16
-EKF_POS_VERT_ABS = 32
-EKF_CONST_POS_MODE = 128
-EKF_UNINITIALIZED = 1024
-EKF_REQUIRED = EKF_ATTITUDE | EKF_VELOCITY_HORIZ | EKF_POS_HORIZ_ABS | EKF_POS_VERT_ABS
+# SYS_STATUS sensor bits and ArduPilot's EKF_STATUS_REPORT flags: pymavlink's enums
+SENSOR_GPS = mavlink2.MAV_SYS_STATUS_SENSOR_GPS
+SENSOR_PREARM_CHECK = mavlink2.MAV_SYS_STATUS_PREARM_CHECK
+EKF_CONST_POS_MODE = mavlink2.EKF_CONST_POS_MODE
+EKF_UNINITIALIZED = mavlink2.EKF_UNINITIALIZED
+EKF_REQUIRED = (
+    mavlink2.EKF_ATTITUDE
+    | mavlink2.EKF_VELOCITY_HORIZ
+    | mavlink2.EKF_POS_HORIZ_ABS
+    | mavlink2.EKF_POS_VERT_ABS
+)
+"""What ArduPilot needs to arm in GUIDED: attitude, horizontal velocity, absolute position."""
 
-LANDED_UNDEFINED, LANDED_ON_GROUND, LANDED_IN_AIR, LANDED_TAKEOFF, LANDED_LANDING = range(5)
+LANDED_UNDEFINED = mavlink2.MAV_LANDED_STATE_UNDEFINED
+LANDED_ON_GROUND = mavlink2.MAV_LANDED_STATE_ON_GROUND
+LANDED_IN_AIR = mavlink2.MAV_LANDED_STATE_IN_AIR
 
 
 @dataclass(frozen=True)
@@ -69,6 +73,7 @@ class VehicleState:
     rejected: int = 0
     """Telemetry messages dropped for non-finite values (the last good values are kept)."""
     link_ok: bool = False
+    """Something arrived from the vehicle within ``link_loss_s`` (set by the link)."""
     last_text: str = ""
 
     @property
@@ -82,7 +87,7 @@ class VehicleState:
         return (
             ""
             if self.heartbeats == 0
-            else mode_name(self.autopilot, self.base_mode, self.custom_mode)
+            else mode_name(self.autopilot, self.base_mode, self.custom_mode, self.mav_type)
         )
 
     @property
@@ -132,7 +137,7 @@ def decode_into(
     """Fold one message from the vehicle into its state; None if the message is irrelevant."""
     mtype = msg.get_type()
     if mtype == "HEARTBEAT":
-        if msg.get_srcComponent() != 1 or msg.type == 6:
+        if msg.get_srcComponent() != 1 or msg.type == mavlink2.MAV_TYPE_GCS:
             return None
         return s.with_(
             autopilot=msg.autopilot,
@@ -142,7 +147,6 @@ def decode_into(
             system_status=msg.system_status,
             heartbeat_t_s=t_s,
             heartbeats=s.heartbeats + 1,
-            link_ok=True,
         )
     if mtype == "LOCAL_POSITION_NED":
         if not _finite(msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz):

@@ -10,6 +10,7 @@ Exit codes: 0 done, 2 bad input (missing file, invalid mission), 1 unexpected fa
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
 import sys
@@ -48,10 +49,13 @@ def run_export(args: argparse.Namespace) -> int:
         from fcdapf_mav.gcs.mission import MissionError, load_mission
 
         try:
-            ctx = load_mission(args.mission).export_context()
+            mission = load_mission(args.mission)
+            ctx = mission.export_context()
         except MissionError as exc:
             print(f"fcdapf-log: invalid mission: {exc}", file=sys.stderr)
             return 2
+        if not ctx.mission_name:
+            ctx = dataclasses.replace(ctx, mission_name=mission.name)
     try:
         res = export_tlog(args.path, args.out, ctx, plot=not args.no_plot)
     except (TlogError, ValueError) as exc:

@@ -40,6 +40,7 @@ class ExportContext:
         home: geographic position of the map-frame origin, if known.
         map_ne_m: ``(north_min, north_max, east_min, east_max)`` of the map (m), if known.
         obstacles: static obstacles, drawn on the plot.
+        mission_name: the mission's name, the title of the plot ("" for a bare log).
     """
 
     names: dict[int, str] = field(default_factory=dict)
@@ -51,6 +52,7 @@ class ExportContext:
     home: GeoPoint | None = None
     map_ne_m: tuple[float, float, float, float] | None = None
     obstacles: tuple[CircleObstacle, ...] = ()
+    mission_name: str = ""
 
     def name_of(self, sysid: int) -> str:
         """The vehicle's name, or ``sys<id>`` when the mission does not name it."""

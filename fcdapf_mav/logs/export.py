@@ -6,10 +6,11 @@ import json
 import logging
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from fcdapf_mav.logs.context import ExportContext
 from fcdapf_mav.logs.csvout import write_vehicle_csv
-from fcdapf_mav.logs.plot import plot_trajectories
+from fcdapf_mav.logs.plot import plot_title, plot_trajectories
 from fcdapf_mav.logs.summary import summarize
 from fcdapf_mav.logs.tlog import TlogError, read_tlog
 from fcdapf_mav.logs.tracks import FlightRecord, extract
@@ -55,19 +56,28 @@ def csv_name(vehicle_name: str) -> str:
 
 
 def write_outputs(
-    rec: FlightRecord, ctx: ExportContext, out_dir: Path, source: str, plot: bool = True
+    rec: FlightRecord,
+    ctx: ExportContext,
+    out_dir: Path,
+    source: str,
+    plot: bool = True,
+    run: dict[str, Any] | None = None,
 ) -> ExportResult:
-    """Write CSVs, summary and plot of an extracted record into ``out_dir``."""
+    """Write CSVs, summary and plot of an extracted record into ``out_dir``; ``run`` (what the
+    ground station measured of the run's clock, absent from a .tlog) becomes the summary's
+    ``run`` section."""
     out_dir.mkdir(parents=True, exist_ok=True)
     csvs = {
         tr.name: write_vehicle_csv(tr, out_dir / csv_name(tr.name), rec.start_unix_s)
         for tr in rec.vehicles.values()
     }
     summary = summarize(rec, ctx, source=source)
+    if run is not None:
+        summary["run"] = run
     summary["files"] = {"csv": {k: v.name for k, v in csvs.items()}, "plot": None}
     plot_path = None
     if plot:
-        plot_path = plot_trajectories(rec, ctx, out_dir / PLOT_NAME, title=source)
+        plot_path = plot_trajectories(rec, ctx, out_dir / PLOT_NAME, plot_title(ctx, source))
         summary["files"]["plot"] = plot_path.name
     spath = out_dir / SUMMARY_NAME
     spath.write_text(json.dumps(summary, indent=2, allow_nan=False, default=_json_default) + "\n")

@@ -1,9 +1,10 @@
 """Run metrics from a :class:`~fcdapf_mav.logs.tracks.FlightRecord` (pure functions).
 
-``summary.json`` holds: time to formation (from the planning start, when every vehicle's slot is
-known), path lengths, minimum separations (per pair and overall), energy where the vehicles report
-it, setpoint-stream intervals and link statistics. Distances are in metres, times in seconds of
-vehicle time since the first record of the log.
+``summary.json`` holds: formation times (first formed, settled, held fraction: the one formation
+detector, from the planning start, when every vehicle's slot is known), path lengths, minimum
+separations (per pair and overall), energy where the vehicles report it, setpoint-stream intervals
+and link statistics. Distances are in metres, times in seconds of vehicle time since the first
+record of the log.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from fcdapf_mav.formation_detector import FormationCriterion, detect_mask, formed_mask
 from fcdapf_mav.logs.context import ExportContext
 from fcdapf_mav.logs.tracks import FlightRecord, VehicleTrack
 
@@ -87,62 +89,70 @@ def min_separations(rec: FlightRecord) -> dict[str, Any]:
 
 
 def time_to_formation(rec: FlightRecord, ctx: ExportContext) -> dict[str, Any]:
-    """First time every vehicle is within ``ctx.tolerance_m`` (horizontal) of its slot.
+    """The ``formation`` block: the one formation detector (``fcdapf_mav.formation_detector``) run
+    over the log on a 20 Hz grid, with the mission's criterion (``ctx.tolerance_m`` horizontal,
+    ``ctx.settle_speed_m_s``, ``ctx.dwell_s``).
 
-    With ``ctx.settle_speed_m_s`` / ``ctx.dwell_s`` (the offline simulator's criterion) every
-    vehicle must also be slower than the settle speed, and all of it must hold for ``dwell_s``
-    from that time on; the time reported is the start of that window.
+    Times are measured from the planning start (the ground station's STATUSTEXT marker, else the
+    moment the last vehicle's heartbeat first shows OFFBOARD/GUIDED, else the log start):
 
-    Measured from the planning start (the ground station's STATUSTEXT marker, else the moment the
-    last vehicle's heartbeat first shows OFFBOARD/GUIDED, else the log start). ``None`` when a
-    vehicle has no known slot or the formation is never reached.
+    * ``first_formed_s``: start of the first formed interval that held for ``dwell_s``;
+      ``time_to_formation_s`` is the same number under the name earlier readers use;
+      ``reached_at_s`` is it in log time (seconds since the first record);
+    * ``settled_s``: start of the final formed interval, lasting to the end of the log;
+    * ``held_fraction``: fraction of the time after first formed with the formation held;
+    * ``formed_at_end``: the last grid sample is formed.
+
+    A vehicle whose log has no velocity is judged on position only. A vehicle whose position
+    reports stop before the others' (lost, or left behind by the ground station) is absent from
+    then on (listed in ``absent``) and the formation is judged without it. ``None`` values when a
+    vehicle has no known slot or the formation is never reached (``reason`` says which).
     """
     start = rec.planning_start_s if rec.planning_start_s is not None else 0.0
     result: dict[str, Any] = {
         "time_to_formation_s": None,
+        "first_formed_s": None,
+        "settled_s": None,
         "reached_at_s": None,
+        "formed_at_end": False,
         "planning_start_s": rec.planning_start_s,
         "planning_start_source": rec.planning_start_source,
         "tolerance_m": ctx.tolerance_m,
         "settle_speed_m_s": None if math.isinf(ctx.settle_speed_m_s) else ctx.settle_speed_m_s,
         "dwell_s": ctx.dwell_s,
         "held_fraction": None,
+        "absent": [],
     }
     ids = sorted(rec.vehicles)
     if not ids or any(i not in ctx.goals_ne_m for i in ids):
         result["reason"] = "slots unknown (export with --mission to know them)"
         return result
+    tracks = [rec.vehicles[i] for i in ids]
+    last_s = np.array([tr.t_s[-1] if tr.t_s.size else -math.inf for tr in tracks])
     t = _grid(rec, start)
-    dist = np.stack(
-        [
-            np.linalg.norm(
-                interpolate(rec.vehicles[i], t)[:, :2] - np.array(ctx.goals_ne_m[i]), axis=1
-            )
-            for i in ids
-        ]
-    )
-    inside = np.all(dist <= ctx.tolerance_m, axis=0)
-    if math.isfinite(ctx.settle_speed_m_s):
-        for i in ids:
-            tr = rec.vehicles[i]
-            if tr.t_s.size and np.all(np.isfinite(tr.vel_ned_m_s[:, :2])):
-                sp = np.hypot(tr.vel_ned_m_s[:, 0], tr.vel_ned_m_s[:, 1])
-                inside &= np.interp(t, tr.t_s, sp) < ctx.settle_speed_m_s
-    need = max(round(ctx.dwell_s * GRID_HZ), 0)
-    ok = inside.copy()
-    if need:
-        # window [k, k + need] all inside
-        c = np.concatenate([[0], np.cumsum(inside.astype(np.int64))])
-        k_idx = np.arange(inside.size)
-        end = np.minimum(k_idx + need + 1, inside.size)
-        ok = (c[end] - c[k_idx] == end - k_idx) & (k_idx + need < inside.size) & inside
-    if not ok.any():
+    t = t[t <= max(last_s.max(), start)]
+    pos = np.stack([interpolate(tr, t)[:, :2] for tr in tracks], axis=1)  # (T, N, 2)
+    vel = np.zeros_like(pos)
+    for k, tr in enumerate(tracks):
+        if tr.t_s.size and np.all(np.isfinite(tr.vel_ned_m_s[:, :2])):
+            for c in range(2):
+                vel[:, k, c] = np.interp(t, tr.t_s, tr.vel_ned_m_s[:, c])
+    active = t[:, None] <= last_s[None, :]
+    result["absent"] = [tr.name for tr, on in zip(tracks, active[-1], strict=True) if not on]
+    slots = np.array([ctx.goals_ne_m[i] for i in ids], dtype=np.float64)
+    criterion = FormationCriterion(ctx.tolerance_m, ctx.settle_speed_m_s, ctx.dwell_s)
+    mask = formed_mask(pos, slots, criterion, vel, active)
+    st = detect_mask(t, mask, criterion)
+    result["formed_at_end"] = st.formed_now
+    if st.settled_s is not None:
+        result["settled_s"] = float(st.settled_s - start)
+    if st.first_formed_s is None:
         result["reason"] = "formation not reached"
         return result
-    k = int(np.argmax(ok))
-    result["reached_at_s"] = float(t[k])
-    result["time_to_formation_s"] = float(t[k] - start)
-    result["held_fraction"] = float(inside[k:].mean())
+    result["reached_at_s"] = float(st.first_formed_s)
+    result["first_formed_s"] = float(st.first_formed_s - start)
+    result["time_to_formation_s"] = result["first_formed_s"]
+    result["held_fraction"] = st.held_fraction
     return result
 
 

@@ -22,12 +22,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from pymavlink.dialects.v20 import common as mavlink
+
 logger = logging.getLogger(__name__)
 
 _STAMP = struct.Struct(">Q")
 
-MAVLINK_V1_MAGIC = 0xFE
-MAVLINK_V2_MAGIC = 0xFD
+MAVLINK_V1_MAGIC = mavlink.PROTOCOL_MARKER_V1
+MAVLINK_V2_MAGIC = mavlink.PROTOCOL_MARKER_V2
+_V1_MIN_FRAME = mavlink.HEADER_LEN_V1 + 2  # header (start byte included) + CRC, no payload
+_V2_MIN_FRAME = mavlink.HEADER_LEN_V2 + 2
 
 
 class TlogError(RuntimeError):
@@ -36,12 +40,12 @@ class TlogError(RuntimeError):
 
 def is_mavlink_packet(raw: bytes) -> bool:
     """True if ``raw`` starts like a MAVLink 1 or 2 frame and is at least a minimal frame long."""
-    if len(raw) < 8:
+    if len(raw) < _V1_MIN_FRAME:
         return False
     if raw[0] == MAVLINK_V2_MAGIC:
-        return len(raw) >= 12 + raw[1]
+        return len(raw) >= _V2_MIN_FRAME + raw[1]
     if raw[0] == MAVLINK_V1_MAGIC:
-        return len(raw) >= 8 + raw[1]
+        return len(raw) >= _V1_MIN_FRAME + raw[1]
     return False
 
 
@@ -74,6 +78,8 @@ class TlogWriter:
         self._lock = threading.Lock()
         self._pending = bytearray()
         self._fd: int | None = None
+        self._epoch_us: int | None = None
+        """``start_epoch_s`` in whole microseconds, fixed by :meth:`open`."""
         self._last_flush_wall = 0.0
         self.records_written = 0
         self.bytes_written = 0
@@ -92,13 +98,16 @@ class TlogWriter:
             raise TlogError(f"cannot create tlog {self.path}: {exc}") from exc
         if self.start_epoch_s is None:
             self.start_epoch_s = time.time()
+        self._epoch_us = round(self.start_epoch_s * 1e6)
         self._last_flush_wall = time.monotonic()
         return self
 
     def stamp_us(self, t_s: float) -> int:
-        """Unix time (µs) of vehicle time ``t_s`` (s since the run start)."""
-        assert self.start_epoch_s is not None, "open() first"
-        return round((self.start_epoch_s + t_s) * 1e6)
+        """Unix time (µs) of vehicle time ``t_s`` (s since the run start): the epoch's whole
+        microsecond plus ``t_s`` rounded to one, so the stamps of two runs of one flight differ
+        by a constant (rounding the sum would depend on the epoch's fraction of a µs)."""
+        assert self._epoch_us is not None, "open() first"
+        return self._epoch_us + round(t_s * 1e6)
 
     def write(self, raw: bytes, t_s: float) -> None:
         """Queue one raw MAVLink packet seen or sent at vehicle time ``t_s`` (s since run start).

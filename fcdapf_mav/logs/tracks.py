@@ -22,20 +22,35 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
 
 from fcdapf_mav.geo import GeoPoint, geo_to_ned, ned_to_geo
 from fcdapf_mav.logs.context import PLANNING_END_TEXT, PLANNING_START_TEXT, ExportContext
 from fcdapf_mav.logs.frames import estimate_local_origin
-from fcdapf_mav.logs.mavmodes import OFFBOARD_LIKE, is_armed, is_vehicle_heartbeat, mode_name
+from fcdapf_mav.logs.mavmodes import (
+    MAV_COMP_ID_AUTOPILOT1,
+    OFFBOARD_LIKE,
+    is_armed,
+    is_vehicle_heartbeat,
+    mode_name,
+)
 from fcdapf_mav.logs.tlog import TlogRecord
 
 FRAME_ALIGN_SNAP_M = 0.5
 """Local-frame offsets smaller than this (m) are taken as zero: the frames already coincide."""
 
 # type_mask bits of SET_POSITION_TARGET_LOCAL_NED (MAVLink POSITION_TARGET_TYPEMASK)
-_IGNORE_POS = 0b0000_0000_0111
-_IGNORE_VEL = 0b0000_0011_1000
-_IGNORE_YAW = 0b0100_0000_0000
+_IGNORE_POS = (
+    mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_Y_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_Z_IGNORE
+)
+_IGNORE_VEL = (
+    mavlink.POSITION_TARGET_TYPEMASK_VX_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_VY_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_VZ_IGNORE
+)
+_IGNORE_YAW = mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE
 
 
 @dataclass
@@ -120,12 +135,18 @@ def _setpoint_fields(msg: object) -> tuple[np.ndarray, np.ndarray, float]:
     return pos, vel, yaw
 
 
+_NOT_PROVIDED = -1
+"""BATTERY_STATUS ``energy_consumed`` / ``current_consumed`` when the battery does not know it."""
+_NO_CELL_MV = 0xFFFF
+"""BATTERY_STATUS ``voltages[i]`` of a cell that does not exist (UINT16_MAX)."""
+
+
 def _battery_energy_j(msg: object) -> float | None:
-    if getattr(msg, "energy_consumed", -1) not in (-1, None):
+    if getattr(msg, "energy_consumed", _NOT_PROVIDED) not in (_NOT_PROVIDED, None):
         return float(msg.energy_consumed) * 100.0  # hJ -> J
-    if getattr(msg, "current_consumed", -1) in (-1, None):
+    if getattr(msg, "current_consumed", _NOT_PROVIDED) in (_NOT_PROVIDED, None):
         return None
-    cells = [v for v in msg.voltages if v != 0xFFFF]
+    cells = [v for v in msg.voltages if v != _NO_CELL_MV]
     if not cells:
         return None
     volts = sum(cells) / 1000.0
@@ -173,7 +194,8 @@ def extract(records: Iterable[TlogRecord], ctx: ExportContext | None = None) -> 
         msg = rec.msg
         if t0 is None:
             t0 = rec.t_unix_s
-        t = rec.t_unix_s - t0
+        # stamps are whole µs; the float difference of two ~1.8e9 s values is within 0.25 µs
+        t = round((rec.t_unix_s - t0) * 1e6) / 1e6
         t_last = max(t_last, t)
         mtype = msg.get_type()
         counts[mtype] += 1
@@ -193,7 +215,7 @@ def extract(records: Iterable[TlogRecord], ctx: ExportContext | None = None) -> 
                 hb[src].append(
                     (
                         t,
-                        mode_name(msg.autopilot, msg.base_mode, msg.custom_mode),
+                        mode_name(msg.autopilot, msg.base_mode, msg.custom_mode, msg.type),
                         is_armed(msg.base_mode),
                         msg.autopilot,
                     )
@@ -220,7 +242,7 @@ def extract(records: Iterable[TlogRecord], ctx: ExportContext | None = None) -> 
             e = _battery_energy_j(msg)
             if e is not None:
                 energy[src].append((t, e))
-        elif mtype == "HOME_POSITION" and comp == 1:
+        elif mtype == "HOME_POSITION" and comp == MAV_COMP_ID_AUTOPILOT1:
             homes.setdefault(
                 src, GeoPoint(msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
             )

@@ -196,8 +196,9 @@ def rasterise(
         lo = np.clip(lo, 0, grid.shape)
         hi = np.clip(hi, 0, grid.shape)
         rows, cols = slice(int(lo[0]), int(hi[0])), slice(int(lo[1]), int(hi[1]))
-        if hi[0] <= lo[0] or hi[1] <= lo[1]:
-            pieces.append((rows, cols, np.zeros((0, 0), dtype=bool)))
+        if hi[0] <= lo[0] or hi[1] <= lo[1]:  # wholly off the map: an empty piece
+            shape = (max(int(hi[0] - lo[0]), 0), max(int(hi[1] - lo[1]), 0))
+            pieces.append((rows, cols, np.zeros(shape, dtype=bool)))
             continue
         i, jj = np.meshgrid(np.arange(lo[0], hi[0]), np.arange(lo[1], hi[1]), indexing="ij")
         centres = grid.centre_of(np.stack([i, jj], axis=-1))

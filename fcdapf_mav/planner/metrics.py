@@ -1,9 +1,12 @@
 """Metrics of a simulated run, and the lower bound on the time to formation.
 
-* **Formed** at a sample: every vehicle within ``tolerance_m`` of its slot and slower than
-  ``settle_speed_m_s``. **Time to formation** is the start of the last formed interval that lasts to
-  the end of the run and at least ``dwell_s`` (so a formation broken later by a moving obstacle does
-  not count); **first formation** is the start of the first formed interval lasting ``dwell_s``.
+* **Formation times** come from the one formation detector (``fcdapf_mav.formation_detector``,
+  criterion = the scenario's ``metrics`` section): **first formed** (``first_formed_s``) is the
+  start of the first formed interval that held for ``dwell_s``; **settled** (``settled_s``) is the
+  start of the final formed interval, lasting to the end of the run and at least ``dwell_s`` (a
+  formation broken later by a moving obstacle is not settled); **held fraction** is the fraction of
+  the time after first formed during which the formation held. A run is ``formed`` when it ends
+  settled, and its ``ratio`` to the bound uses the settled time.
 * **Path length** per vehicle: sum of horizontal displacements (m).
 * **Separations**: minimum centre-to-centre distance between vehicles; minimum distance from a
   vehicle centre to the *raw* (not inflated) surface of any static or moving obstacle (m).
@@ -11,8 +14,11 @@
   radius to a raw obstacle surface; counted as separate events (entries into contact).
 * **Lower bound**: each vehicle flies its shortest path around the obstacles inflated by the safety
   radius (``visibility.py``: a rigorous lower bound on the length) at the cruise speed with the
-  acceleration limit, from rest to rest; moving obstacles and the other vehicles are ignored, which
+  acceleration limit, from rest to rest, less the formation tolerance (a vehicle counts as arrived
+  ``tolerance_m`` short of its slot); moving obstacles and the other vehicles are ignored, which
   can only shorten it. The formation bound is the slowest vehicle's time; ``ratio`` = time / bound.
+  It bounds flight at the cruise speed: a vehicle that outruns its cruise speed (the position
+  loop adds to the feed-forward) can beat it by a few per cent.
 * **Effort**: the integral of the acceleration norm (``delta_v_m_s``, a kinematic proxy), and the
   model's energy when it provides one.
 """
@@ -23,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fcdapf_mav.formation_detector import FormationStatus, detect
 from fcdapf_mav.planner.scenario import Scenario
 from fcdapf_mav.planner.sim import SimResult
 from fcdapf_mav.planner.visibility import rest_to_rest_time_s, shortest_path_lengths
@@ -35,14 +42,17 @@ class RunMetrics:
     scenario: str
     algorithm: str
     formed: bool
-    time_to_formation_s: float
-    """Start of the final formed interval (s); ``nan`` if never formed stably."""
-    first_formation_s: float
-    """Start of the first formed interval lasting ``dwell_s`` (s); ``nan`` if none."""
+    """The run ends settled (``settled_s`` is finite)."""
+    settled_s: float
+    """Start of the final formed interval, lasting to the end and ``dwell_s`` (s); else ``nan``."""
+    first_formed_s: float
+    """Start of the first formed interval that held for ``dwell_s`` (s); ``nan`` if none."""
+    held_fraction: float
+    """Fraction of the time after ``first_formed_s`` with the formation held; ``nan`` if none."""
     bound_s: float
     """Lower bound on the time to formation (s)."""
     ratio: float
-    """``time_to_formation_s / bound_s``; ``nan`` if not formed."""
+    """``settled_s / bound_s``; ``nan`` if not formed."""
     path_length_m: np.ndarray
     """(N,) flown path length (m)."""
     shortest_path_m: np.ndarray
@@ -62,34 +72,36 @@ class RunMetrics:
     sim_time_s: float
     wall_time_s: float
 
+    @property
+    def time_to_formation_s(self) -> float:
+        """Deprecated name of :attr:`settled_s` (kept for callers not yet moved to it)."""
+        return self.settled_s
 
-def formed_mask(result: SimResult) -> np.ndarray:
-    """(T,) bool: formed at each sample (see module doc)."""
-    m = result.scenario.metrics
-    pos = result.pos_ned_m[:, :, :2]
-    vel = result.vel_ned_m_s[:, :, :2]
-    at = np.linalg.norm(pos - result.goals_ne_m[None], axis=-1) <= m.tolerance_m
-    still = np.linalg.norm(vel, axis=-1) <= m.settle_speed_m_s
-    return np.all(at & still, axis=1)
+    @property
+    def first_formation_s(self) -> float:
+        """Deprecated name of :attr:`first_formed_s`."""
+        return self.first_formed_s
 
 
-def _intervals(mask: np.ndarray) -> list[tuple[int, int]]:
-    """``[start, stop)`` index intervals where ``mask`` is True."""
-    padded = np.concatenate([[False], mask, [False]]).astype(np.int8)
-    edges = np.diff(padded)
-    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True))
+def formation_status(result: SimResult) -> FormationStatus:
+    """The formation detector run over the whole recorded track (module doc)."""
+    return detect(
+        result.t_s,
+        result.pos_ned_m,
+        result.goals_ne_m,
+        result.scenario.metrics.criterion,
+        result.vel_ned_m_s,
+    )
 
 
 def formation_times(result: SimResult) -> tuple[float, float]:
-    """``(first_formation_s, time_to_formation_s)``; ``nan`` where not reached (module doc)."""
-    t = result.t_s
-    dwell = result.scenario.metrics.dwell_s
-    runs = _intervals(formed_mask(result))
-    first = next((t[a] for a, b in runs if t[b - 1] - t[a] >= dwell), np.nan)
-    final = np.nan
-    if runs and runs[-1][1] == len(t) and t[-1] - t[runs[-1][0]] >= dwell:
-        final = t[runs[-1][0]]
-    return float(first), float(final)
+    """``(first_formed_s, settled_s)``; ``nan`` where not reached (module doc)."""
+    st = formation_status(result)
+    return _nan(st.first_formed_s), _nan(st.settled_s)
+
+
+def _nan(x: float | None) -> float:
+    return float("nan") if x is None else float(x)
 
 
 def lower_bound(scenario: Scenario) -> tuple[float, np.ndarray]:
@@ -98,8 +110,9 @@ def lower_bound(scenario: Scenario) -> tuple[float, np.ndarray]:
     lengths = shortest_path_lengths(
         world.static, world.safety_radius_m, scenario.starts_ne_m, scenario.goals_ne_m
     )
+    to_fly = np.maximum(lengths - scenario.metrics.tolerance_m, 0.0)
     times = rest_to_rest_time_s(
-        lengths, scenario.params.cruise_speed_m_s, scenario.sim.max_accel_m_s2
+        to_fly, scenario.params.cruise_speed_m_s, scenario.sim.max_accel_m_s2
     )
     return float(np.max(times)), lengths
 
@@ -117,7 +130,8 @@ def compute_metrics(result: SimResult, bound: tuple[float, np.ndarray] | None = 
     world = sc.world
     pos = result.pos_ned_m[:, :, :2]
     n = sc.n
-    first, final = formation_times(result)
+    st = formation_status(result)
+    first, final = _nan(st.first_formed_s), _nan(st.settled_s)
     bound_s, shortest = bound if bound is not None else lower_bound(sc)
     path = np.linalg.norm(np.diff(pos, axis=0), axis=-1).sum(axis=0)
 
@@ -143,8 +157,9 @@ def compute_metrics(result: SimResult, bound: tuple[float, np.ndarray] | None = 
         scenario=sc.name,
         algorithm=result.algorithm,
         formed=bool(np.isfinite(final)),
-        time_to_formation_s=final,
-        first_formation_s=first,
+        settled_s=final,
+        first_formed_s=first,
+        held_fraction=_nan(st.held_fraction),
         bound_s=bound_s,
         ratio=final / bound_s if np.isfinite(final) else float("nan"),
         path_length_m=path,

@@ -1,7 +1,9 @@
 """Figures like the paper's Fig. 4-5 (potential maps) and Fig. 7-9 (trajectories), in paper cells.
 
-Axes are the paper's: ``x`` (east) to the right, ``y`` (north) up, in map cells. Uses matplotlib's
-object API with the Agg canvas (no pyplot state, no display needed).
+Axes are the paper's: ``x`` (east) to the right, ``y`` (north) up, in map cells. Vehicles are drawn
+in the colours of :mod:`fcdapf_mav.vehicle_colours` (a vehicle named green is green, as in the log
+export's ``trajectory.png``). Uses matplotlib's object API with the Agg canvas (no pyplot state, no
+display needed).
 """
 
 from __future__ import annotations
@@ -9,7 +11,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-import matplotlib.colors as mcolors
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
@@ -19,19 +20,7 @@ from fcdapf_mav.planner.metrics import RunMetrics
 from fcdapf_mav.planner.obstacles import CircleObstacle
 from fcdapf_mav.planner.scenario import Scenario
 from fcdapf_mav.planner.sim import SimResult
-
-_FALLBACK = ("tab:red", "tab:purple", "tab:orange", "tab:cyan", "tab:brown", "tab:pink")
-_PAPER_COLOURS = {"yellow": "gold"}
-
-
-def vehicle_colours(names: Sequence[str]) -> list[str]:
-    """Plot colour per vehicle: its name if that is a colour (the paper names vehicles by
-    colour)."""
-    out = []
-    for k, name in enumerate(names):
-        c = _PAPER_COLOURS.get(name, name)
-        out.append(c if mcolors.is_color_like(c) else _FALLBACK[k % len(_FALLBACK)])
-    return out
+from fcdapf_mav.vehicle_colours import vehicle_colours
 
 
 def _draw_world(ax, sc: Scenario, moving_track: np.ndarray | None, t_s: np.ndarray | None) -> None:
@@ -103,7 +92,7 @@ def draw_run(ax, result: SimResult, metrics: RunMetrics | None = None) -> None:
     title = result.algorithm
     if metrics is not None:
         if metrics.formed:
-            title += f": formed {metrics.time_to_formation_s:.1f} s (x{metrics.ratio:.2f} bound)"
+            title += f": formed {metrics.settled_s:.1f} s (x{metrics.ratio:.2f} bound)"
         else:
             title += f": not formed in {metrics.sim_time_s:.0f} s"
     ax.set_title(title, fontsize=8)

@@ -4,8 +4,8 @@ time.
 :func:`simulate` owns the clock. Every ``dt_s`` it steps the vehicle model; every
 ``planner_period_s`` (a multiple of ``dt_s``) it calls ``planner.tick`` with the vehicles'
 positions, velocities and the moving obstacles' true positions (a perfect obstacle tracker). It
-stops when the formation has been held for ``stop_hold_s`` and no obstacle moves any more, or at
-``t_max_s``.
+stops when the formation has been held for ``stop_hold_s`` and no obstacle moves any more, when
+nothing has moved for ``stall_stop_s`` (off by default), or at ``t_max_s``.
 
 The vehicle model is a seam (:class:`VehicleModel`): the default :class:`PointMassModel` is a
 kinematic point mass with speed and acceleration limits. To fly the 12-state model and flight
@@ -26,11 +26,15 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from fcdapf_mav.formation_detector import FormationDetector
 from fcdapf_mav.planner.errors import PlannerInputError
 from fcdapf_mav.planner.fuzzy import FuzzySurface
 from fcdapf_mav.planner.scenario import Scenario
 
 logger = logging.getLogger(__name__)
+
+STALL_SPEED_M_S = 0.05
+"""Below this speed (m/s, per axis) every vehicle counts as still, for ``sim.stall_stop_s``."""
 
 
 @runtime_checkable
@@ -128,7 +132,8 @@ class SimResult:
     moving_ne_m: np.ndarray
     """(T, Mm, 2) moving-obstacle positions (m)."""
     exit: str
-    """``"formed"`` (formation held, nothing moving) or ``"timeout"``."""
+    """``"formed"`` (formation held, nothing moving), ``"stalled"`` (nothing moved for
+    ``sim.stall_stop_s``, unformed) or ``"timeout"``."""
     ticks: int
     """Number of planner ticks."""
     wall_time_s: float
@@ -142,15 +147,6 @@ class SimResult:
     def goals_ne_m(self) -> np.ndarray:
         """(N, 2) goals (m)."""
         return self.scenario.goals_ne_m
-
-
-def formed_now(
-    pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, goals_ne_m: np.ndarray, tol_m: float, v_tol: float
-) -> bool:
-    """Every vehicle within ``tol_m`` of its goal and slower than ``v_tol`` (shapes ``(N, 2)``)."""
-    at = np.linalg.norm(pos_ne_m - goals_ne_m, axis=1) <= tol_m
-    still = np.linalg.norm(vel_ne_m_s, axis=1) <= v_tol
-    return bool(np.all(at & still))
 
 
 def simulate(
@@ -197,7 +193,9 @@ def simulate(
     m_rec = np.empty((n_steps + 1, m, 2))
     moving_done_s = world.moving.finish_time_s
     goals = scenario.goals_ne_m
-    formed_since: float | None = None
+    detector = FormationDetector(metrics.criterion)
+    hold = max(sim.stop_hold_s, metrics.dwell_s)
+    still_since: float | None = None
     exit_reason = "timeout"
     wall0 = time.perf_counter()
     k = 0
@@ -217,13 +215,21 @@ def simulate(
         s_rec[k] = out.status
         o_rec[k] = out.overridden
         m_rec[k] = moving
-        if formed_now(pos[:, :2], vel[:, :2], goals, metrics.tolerance_m, metrics.settle_speed_m_s):
-            formed_since = t if formed_since is None else formed_since
-        else:
-            formed_since = None
-        hold = max(sim.stop_hold_s, metrics.dwell_s)
-        if formed_since is not None and t - formed_since >= hold and t >= moving_done_s:
+        since = detector.update(t, pos, goals, vel).formed_since_s
+        if since is not None and t - since >= hold and t >= moving_done_s:
             exit_reason = "formed"
+            break
+        if np.max(np.abs(vel)) > STALL_SPEED_M_S:
+            still_since = None
+        elif still_since is None:
+            still_since = t
+        if (
+            since is None
+            and still_since is not None
+            and t - still_since >= sim.stall_stop_s
+            and t >= moving_done_s
+        ):
+            exit_reason = "stalled"
             break
         if k >= n_steps:
             break

@@ -106,6 +106,13 @@ def shortest_path_lengths(
     """Lower bound ``(N,)`` (m) on the collision-free path length from each start to its goal.
 
     ``starts_ne_m``, ``goals_ne_m``: ``(N, 2)``. Returns ``inf`` where no path exists.
+
+    Only *tangent* edges enter the graph: a shortest path bends only at a polygon vertex it wraps
+    around, so an edge ending at vertex ``v`` is kept only if ``v``'s two polygon neighbours lie on
+    the same side of the edge's line (a standard reduction of the visibility graph; it leaves the
+    shortest path unchanged). That cuts the candidate segments from ``O(V^2)`` to about four per
+    pair of obstacles before the costly blocking test, so a map with a dozen obstacles takes
+    milliseconds instead of minutes.
     """
     starts = np.atleast_2d(np.asarray(starts_ne_m, dtype=np.float64))
     goals = np.atleast_2d(np.asarray(goals_ne_m, dtype=np.float64))
@@ -115,20 +122,76 @@ def shortest_path_lengths(
     polys = inscribed_polygons(obstacles, inflate_m, n_circle=n_circle)
     normals, offsets, valid = _halfplanes(polys)
     verts = np.vstack(polys)
+    prev = np.vstack([np.roll(p, 1, axis=0) for p in polys])
+    nxt = np.vstack([np.roll(p, -1, axis=0) for p in polys])
     # A vertex strictly inside another obstacle is not on the obstacles' union boundary.
     side = np.einsum("pek,vk->vpe", normals, verts) - offsets[None]  # > 0 outside that edge
     inside_any = np.any(np.all(np.where(valid[None], side < -1e-6, True), axis=-1), axis=-1)
-    verts = verts[~inside_any]
+    keep = ~inside_any
+    verts, prev, nxt = verts[keep], prev[keep], nxt[keep]
+    nv = verts.shape[0]
+
+    def tangent(at: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """Edges along ``d (S, 2)`` leave vertices ``at (S,)`` without entering their polygon."""
+        c1 = _cross(d, prev[at] - verts[at])
+        c2 = _cross(d, nxt[at] - verts[at])
+        return ((c1 >= -_TANGENT_EPS) & (c2 >= -_TANGENT_EPS)) | (
+            (c1 <= _TANGENT_EPS) & (c2 <= _TANGENT_EPS)
+        )
+
+    ii, jj = np.triu_indices(nv, k=1)
+    d = verts[jj] - verts[ii]
+    cand = tangent(ii, d) & tangent(jj, d)
+    ii, jj = ii[cand], jj[cand]
+    free = ~_blocked_chunked(verts[ii], verts[jj], normals, offsets, valid)
+    base_i, base_j = ii[free] + 2, jj[free] + 2  # nodes 0 and 1 are the start and the goal
+    base_w = np.linalg.norm(verts[jj[free]] - verts[ii[free]], axis=1)
+    vidx = np.arange(nv)
     out = np.empty(starts.shape[0])
-    for i in range(starts.shape[0]):
-        nodes = np.vstack([starts[i], goals[i], verts])
-        n = nodes.shape[0]
-        ii, jj = np.triu_indices(n, k=1)
-        blocked = segments_blocked(nodes[ii], nodes[jj], normals, offsets, valid)
-        ii, jj = ii[~blocked], jj[~blocked]
-        w = np.linalg.norm(nodes[ii] - nodes[jj], axis=1)
-        graph = csr_matrix((w, (ii, jj)), shape=(n, n))
-        out[i] = dijkstra(graph, directed=False, indices=0)[1]
+    for k in range(starts.shape[0]):
+        rows_i, rows_j, rows_w = [base_i], [base_j], [base_w]
+        for node, p in ((0, starts[k]), (1, goals[k])):
+            dv = verts - p
+            ok = tangent(vidx, dv)
+            ok[ok] = ~_blocked_chunked(
+                np.repeat(p[None], ok.sum(), 0), verts[ok], normals, offsets, valid
+            )
+            rows_i.append(np.full(ok.sum(), node))
+            rows_j.append(vidx[ok] + 2)
+            rows_w.append(np.linalg.norm(dv[ok], axis=1))
+        if not _blocked_chunked(starts[k][None], goals[k][None], normals, offsets, valid)[0]:
+            out[k] = direct[k]
+            continue
+        graph = csr_matrix(
+            (np.concatenate(rows_w), (np.concatenate(rows_i), np.concatenate(rows_j))),
+            shape=(nv + 2, nv + 2),
+        )
+        out[k] = dijkstra(graph, directed=False, indices=0)[1]
+    return out
+
+
+_TANGENT_EPS = 1e-9
+"""Tolerance (m^2) of the tangency test's cross products: collinear neighbours count as tangent."""
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+
+
+def _blocked_chunked(
+    a: np.ndarray,
+    b: np.ndarray,
+    normals: np.ndarray,
+    offsets: np.ndarray,
+    valid: np.ndarray,
+    chunk: int = 4096,
+) -> np.ndarray:
+    """:func:`segments_blocked` in chunks, bounding the ``(S, P, E)`` temporaries."""
+    out = np.zeros(a.shape[0], dtype=bool)
+    for k in range(0, a.shape[0], chunk):
+        out[k : k + chunk] = segments_blocked(
+            a[k : k + chunk], b[k : k + chunk], normals, offsets, valid
+        )
     return out
 
 

@@ -95,6 +95,10 @@ class Client:
         ack = self.recv("COMMAND_ACK", 5.0, lambda m: m.command == command)
         return int(ack.result)
 
+    def request_streams(self, hz: float = 10.0) -> None:
+        """REQUEST_DATA_STREAM ALL: ArduPilot sends nothing but HEARTBEAT until asked."""
+        self.mav.request_data_stream_send(self.target, 1, 0, int(hz), 1)
+
     def wait_ready(self, timeout: float = 10.0) -> None:
         """Until SYS_STATUS reports the pre-arm check healthy."""
         self.recv("SYS_STATUS", timeout, lambda m: m.onboard_control_sensors_health & 0x10000000)

@@ -94,6 +94,8 @@ def test_sitl_style_script_guided_takeoff_goto_land(emulated_vehicles):
 def _guided_flying(emulated_vehicles, client_factory, **config):
     fleet = emulated_vehicles(n=1, speedup=20, autopilot="ardupilot", **config)
     c = client_factory(fleet.connection_strings[0])
+    c.heartbeat()
+    c.request_streams()  # Copter streams nothing but HEARTBEAT until asked
     c.wait_ready()
     return fleet, c
 
@@ -103,8 +105,11 @@ def test_ardupilot_ack_codes(emulated_vehicles, client_factory):
     hb = c.heartbeat()
     assert hb.autopilot == 3 and hb.custom_mode == 0  # STABILIZE
     assert c.command(22, 0, 0, 0, 0, 0, 0, 5) == FAILED  # takeoff needs GUIDED
-    assert c.command(176, 1, AUTO) == FAILED  # no mission
-    assert c.command(176, 1, ACRO) == FAILED  # needs sticks
+    # disarmed, Copter switches to any mode (measured on SITL); arming there is refused
+    assert c.command(176, 1, AUTO) == ACCEPTED
+    assert c.command(400, 1) == FAILED  # AUTO is not armable (no mission)
+    assert c.command(176, 1, ACRO) == ACCEPTED
+    assert c.command(400, 1) == FAILED  # ACRO needs sticks: not emulated
     assert c.command(176, 1, 99) == FAILED  # no such mode
     assert c.command(176, 1, LAND) == ACCEPTED
     assert c.command(400, 1) == FAILED  # LAND is not armable
@@ -115,6 +120,7 @@ def test_ardupilot_ack_codes(emulated_vehicles, client_factory):
     assert c.command(22, 0, 0, 0, 0, 0, 0, 5) == ACCEPTED
     c.recv("GLOBAL_POSITION_INT", 20, lambda m: m.relative_alt > 4000)
     assert c.command(22, 0, 0, 0, 0, 0, 0, 5) == FAILED  # already flying
+    assert c.command(176, 1, ACRO) == FAILED  # armed: only modes the emulator can fly
     assert c.command(400, 0) == FAILED  # disarm in the air
     assert c.command(400, 0, 21196) == ACCEPTED
     assert c.command(31000) == UNSUPPORTED
@@ -161,8 +167,8 @@ def test_ardupilot_params_are_cast(emulated_vehicles, client_factory):
     c.mav.param_set_send(1, 1, b"DISARM_DELAY", 3.0, 2)
     p = c.recv("PARAM_VALUE", cond=lambda m: m.param_id == "DISARM_DELAY")
     assert p.param_value == 3.0
-    c.mav.param_request_read_send(1, 1, b"SYSID_THISMAV", -1)
-    assert c.recv("PARAM_VALUE", cond=lambda m: m.param_id == "SYSID_THISMAV").param_value == 1
+    c.mav.param_request_read_send(1, 1, b"MAV_SYSID", -1)
+    assert c.recv("PARAM_VALUE", cond=lambda m: m.param_id == "MAV_SYSID").param_value == 1
     # DISARM_DELAY now 3 s: armed on the ground in GUIDED without takeoff
     assert c.command(176, 1, GUIDED) == ACCEPTED
     assert c.command(400, 1) == ACCEPTED

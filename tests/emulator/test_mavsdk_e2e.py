@@ -92,5 +92,5 @@ def test_mavsdk_three_vehicles_offboard_land(emulated_vehicles):
     for i in range(3):
         st = fleet.status(i)
         assert not st.armed and st.landed
-        assert st.mode == "AUTO.LAND"
+        assert st.mode == "AUTO.LOITER"  # landed and disarmed, PX4 reads Hold again
         assert abs(st.pos_ned_m[2]) < 0.05

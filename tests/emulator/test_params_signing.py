@@ -46,9 +46,13 @@ def test_param_list_read_set_px4(emulated_vehicles, client_factory):
     c.mav.param_set_send(1, 1, b"NAV_DLL_ACT", _i2f(3), 6)
     p = c.recv("PARAM_VALUE", cond=lambda m: m.param_id == "NAV_DLL_ACT")
     assert _f2i(p.param_value) == 3 and p.param_type == 6
-    # type mismatch (REAL32 for an INT32): refused, current value echoed
+    # type mismatch (REAL32 for an INT32): refused without a reply (PX4), value unchanged
     c.mav.param_set_send(1, 1, b"NAV_DLL_ACT", 1.0, 9)
-    assert _f2i(c.recv("PARAM_VALUE", cond=lambda m: m.param_id == "NAV_DLL_ACT").param_value) == 3
+    c.mav.param_request_read_send(1, 1, b"NAV_DLL_ACT", -1)
+    p = c.recv("PARAM_VALUE", cond=lambda m: m.param_id == "NAV_DLL_ACT")
+    assert _f2i(p.param_value) == 3
+    c.heartbeat()
+    assert fleet.status(0).counters["params_rejected"] >= 1
     # read-only
     c.mav.param_set_send(1, 1, b"MAV_SYS_ID", _i2f(7), 6)
     assert _f2i(c.recv("PARAM_VALUE", cond=lambda m: m.param_id == "MAV_SYS_ID").param_value) == 1

@@ -92,10 +92,12 @@ def test_mode_changes_and_refusals(emulated_vehicles, client_factory):
     fleet = emulated_vehicles(n=1, speedup=20)
     c = client_factory(fleet.connection_strings[0])
     c.wait_ready()
-    assert c.set_mode_px4(3) == TEMP_REJECTED  # POSCTL needs RC
-    assert c.set_mode_px4(1) == TEMP_REJECTED  # MANUAL
-    assert c.set_mode_px4(4, 4) == TEMP_REJECTED  # AUTO.MISSION: no mission
-    assert c.set_mode_px4(6) == TEMP_REJECTED  # OFFBOARD without setpoints
+    # disarmed, PX4 switches to any known mode, even one it cannot fly; arming there is refused
+    for main, sub in ((3, 0), (1, 0), (4, 4), (6, 0)):  # POSCTL, MANUAL (no RC), MISSION, OFFBOARD
+        assert c.set_mode_px4(main, sub) == ACCEPTED
+        want = modes.px4_custom_mode(main, sub)
+        c.heartbeat(cond=lambda m, want=want: m.custom_mode == want)
+        assert c.command(ARM, 1) == TEMP_REJECTED
     assert c.set_mode_px4(42) == TEMP_REJECTED  # no such mode
     assert c.set_mode_px4(4, 6) == ACCEPTED  # AUTO.LAND
     c.heartbeat(cond=lambda m: m.custom_mode == modes.PX4_LAND.custom_mode)
@@ -137,8 +139,11 @@ def test_unknown_command_unsupported_and_command_int(emulated_vehicles, client_f
     c.wait_ready()
     assert c.command(31000) == UNSUPPORTED
     assert c.command(179, 1) == UNSUPPORTED  # DO_SET_HOME is not emulated
-    assert c.command_int(ARM, 0, 1) == ACCEPTED
-    assert c.command_int(ARM, 0, 0) == ACCEPTED
+    assert c.command_int(ARM, 0, 1) == 9  # PX4: COMMAND_INT only in frame GLOBAL_INT
+    assert c.command_int(31000, 6) == 9
+    assert c.command_int(ARM, 5, 1) == ACCEPTED
+    assert c.command_int(ARM, 5, 0) == ACCEPTED
+    assert c.command_int(31000, 5) == UNSUPPORTED
 
 
 def test_message_interval_and_requests(emulated_vehicles, client_factory):

@@ -1,5 +1,6 @@
-"""PX4 offboard: refusal without a stream, loss failsafe timing in vehicle time (lockstep clock),
-frames and type masks, the POSITION_TARGET_LOCAL_NED echo."""
+"""PX4 offboard: no OFFBOARD without a stream, loss failsafe timing in vehicle time (lockstep
+clock), frames and type masks, the POSITION_TARGET_LOCAL_NED echo (behaviour measured on PX4 SITL,
+pinned by tests/sitl/test_conformance_px4.py)."""
 
 from __future__ import annotations
 
@@ -29,8 +30,11 @@ def _fly_offboard(emulated_vehicles, client_factory, **params):
     c = client_factory(fleet.connection_strings[0])
     emu.advance(2.5)  # boot
     c.heartbeat()
-    assert c.set_mode_px4(6) == TEMP_REJECTED  # no setpoint stream yet
     assert c.command(400, 1) == ACCEPTED  # arm in Hold
+    # armed without a setpoint stream: PX4 acks OFFBOARD but stays in Hold
+    assert c.set_mode_px4(6) == ACCEPTED
+    emu.advance(0.1)
+    assert emu.vehicle_status(0).mode == "AUTO.LOITER"
     _stream(c, emu, 0.5)
     assert c.set_mode_px4(6) == ACCEPTED
     _stream(c, emu, 6.0)
@@ -50,15 +54,15 @@ def _time_until(emu, predicate, limit_s, step_s=0.01, client=None):
     raise AssertionError("condition not reached")
 
 
-def test_offboard_loss_failsafe_default_lands(emulated_vehicles, client_factory):
+def test_offboard_loss_failsafe_default_returns(emulated_vehicles, client_factory):
     _fleet, emu, c = _fly_offboard(emulated_vehicles, client_factory)
     t_last = emu.vehicle_status(0).last_setpoint_t_s
     t_fail = _time_until(emu, lambda s: s.mode != "OFFBOARD", 5.0, client=c)
     assert t_fail - t_last == pytest.approx(1.0, abs=0.025)  # COM_OF_LOSS_T
     st = emu.vehicle_status(0)
-    assert st.mode == "AUTO.LAND" and st.failsafe  # COM_OBL_RC_ACT 0 without RC -> Land
+    assert st.mode == "AUTO.RTL" and st.failsafe  # COM_OBL_RC_ACT 0 without RC -> Return
     emu.advance(1.1)
-    hb = c.heartbeat(cond=lambda m: m.custom_mode == modes.PX4_LAND.custom_mode)
+    hb = c.heartbeat(cond=lambda m: m.custom_mode == modes.PX4_RTL.custom_mode)
     assert hb.system_status == 5  # CRITICAL while in failsafe
 
 
@@ -101,7 +105,8 @@ def test_offboard_reaches_setpoint_and_echoes_target(emulated_vehicles, client_f
     c.position_target(6.0, -3.0, -4.0, yaw=math.pi / 2)
     emu.advance(0.2)
     tgt = c.recv("POSITION_TARGET_LOCAL_NED", cond=lambda m: m.x == 6.0)
-    assert (tgt.y, tgt.z, tgt.type_mask, tgt.coordinate_frame) == (-3.0, -4.0, POS_YAW, 1)
+    # PX4 echoes the position controller's setpoint: position, velocity, acceleration all set
+    assert (tgt.y, tgt.z, tgt.type_mask, tgt.coordinate_frame) == (-3.0, -4.0, 0, 1)
 
 
 def test_body_ned_velocity_is_rotated_by_heading(emulated_vehicles, client_factory):

@@ -141,6 +141,9 @@ def test_refuse_arm_hook(emulated_vehicles, client_factory, autopilot, refusal):
     bad = client_factory(fleet.connection_strings[1], target=2)
     emu.advance(2.5)
     for c in (ok, bad):
+        if autopilot == "ardupilot":
+            c.request_streams()
+            emu.advance(0.2)
         c.wait_ready()  # SYS_STATUS says healthy: the refusal comes at arming time
         if autopilot == "ardupilot":
             assert c.command(176, 1, 4) == ACCEPTED  # GUIDED
@@ -209,7 +212,10 @@ def test_traffic_spec_errors_and_config_file_form():
 def test_ardupilot_reports_its_ekf(emulated_vehicles, client_factory):
     fleet = emulated_vehicles(n=1, clock="manual", autopilot="ardupilot")
     c = client_factory(fleet.connection_strings[0])
-    fleet.emulator.advance(1.0)
+    fleet.emulator.advance(0.1)
+    c.heartbeat()
+    c.mav.command_long_send(1, 1, 511, 0, 193, 500_000, 0, 0, 0, 0, 0)  # ask, as Copter needs
+    fleet.emulator.advance(0.9)
     assert c.recv("EKF_STATUS_REPORT").flags == 0x400  # still booting
     fleet.emulator.advance(2.0)
     c.drain()

@@ -79,15 +79,26 @@ class Flight:
 
 
 def fly(
-    mission: Mission, speedup: float = SPEEDUP, lockstep: bool = False, **emulator_options: Any
+    mission: Mission,
+    speedup: float = SPEEDUP,
+    lockstep: bool = False,
+    paced_lockstep: bool = False,
+    pace: bool = False,
+    **emulator_options: Any,
 ) -> Flight:
-    """Fly ``mission`` against the built-in emulator (``emulator_options``: EmulatorConfig)."""
+    """Fly ``mission`` against the built-in emulator (``emulator_options``: EmulatorConfig).
+
+    ``paced_lockstep``: lockstep the way MAVSDK links fly it (a pacer outside planning), not on
+    the event-driven driver. ``pace``: the event-driven driver keeps vehicle time at most
+    ``speedup`` x the wall clock (``fcdapf-gcs --speedup K``)."""
     runner = Runner(
         mission,
         speedup=speedup,
         emulator_options=emulator_options,
         record_setpoint_times=True,
         lockstep=lockstep,
+        paced_lockstep=paced_lockstep,
+        pace=pace,
     )
     result = runner.run()
     emu = runner.emulator.emulator

@@ -102,7 +102,10 @@ def test_csv_and_summary_agree_with_the_tlog(flight, records):
         assert vs["link"]["heartbeats"] > 0 and vs["link"]["loss_ratio"] == 0.0
     form = summary["formation"]
     assert form["planning_start_source"] == "STATUSTEXT"
-    assert form["time_to_formation_s"] == pytest.approx(res.time_to_formation_s, abs=0.15)
+    # the runner judges on its planning ticks, the export on the .tlog's samples: in this
+    # wall-clock run at 8x a late tick moves the runner's instant (lockstep runs agree within
+    # 0.15 s: test_experiments)
+    assert form["time_to_formation_s"] == pytest.approx(res.time_to_formation_s, abs=0.5)
     assert summary["separation"]["min_m"] >= 2.0
     png = res.run_dir / "trajectory.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
@@ -116,6 +119,9 @@ def _rebuilt_equal(original: Path, rebuilt: Path, names: list[str]) -> None:
     sa = json.loads((original / "summary.json").read_text())
     sb = json.loads((rebuilt / "summary.json").read_text())
     sa.pop("source"), sb.pop("source")
+    # the run's wall clock is the ground station's, not in the .tlog: no such section rebuilt
+    assert "run" in sa and "run" not in sb
+    sa.pop("run")
     assert sa == sb
     assert (rebuilt / "trajectory.png").stat().st_size > 10_000
 
@@ -155,9 +161,12 @@ def test_setpoint_stream_while_planning(flight):
         t = np.array(times)
         t = t[(t > t_start + 0.5) & (t < t_end)]
         dt = np.diff(t)
-        assert np.median(dt) == pytest.approx(0.05, abs=0.011), name
-        # The tail depends on how loaded the (shared) machine is under the speedup: the
-        # benchmark reports p99; the test holds what PX4 needs, no gap of COM_OF_LOSS_T (1 s).
+        # How regular the stream is depends on how loaded the (shared) machine is under the
+        # speed-up (a late planner tick is followed by the link's re-send and then the push):
+        # the benchmark reports the intervals (docs/performance-gcs.md). The test holds the
+        # rate, about the nominal 20 Hz (15 allows for ticks a loaded machine skips at 8x),
+        # and what PX4 needs: no gap of COM_OF_LOSS_T (1 s).
         assert dt.max() < 1.0, name
-        assert len(t) >= 18.0 * (t_end - t_start - 0.5), name
+        assert len(t) >= 15.0 * (t_end - t_start - 0.5), name
+        assert len(t) <= 2.0 * 20.0 * (t_end - t_start), name  # never a flood either
     assert SPEEDUP > 1  # all of the above in vehicle time, flown faster than real time

@@ -136,7 +136,7 @@ def test_a_sent_packet_is_logged_before_it_goes_out(tmp_path: Path):
             def write(self, buf: bytes) -> None:
                 logged_at_write.append(tlog.records_written)
 
-        link._conn = Conn()
+        link._transport = Conn()  # type: ignore[assignment]
         link.send_text("hello")
     assert logged_at_write == [1]
     recs = list(read_tlog(tmp_path / "mav.tlog"))

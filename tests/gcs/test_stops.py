@@ -38,19 +38,54 @@ def _record_complete(run_dir: Path, n: int) -> list:
 
 
 @pytest.mark.parametrize(
-    ("autopilot", "result"),
-    [("px4", "MAV_RESULT_TEMPORARILY_REJECTED (1)"), ("ardupilot", "MAV_RESULT_FAILED (4)")],
+    ("autopilot", "result", "attempts"),
+    [
+        # PX4 says "try again later": retried every second until timeouts.armable_s (20 s)
+        ("px4", "MAV_RESULT_TEMPORARILY_REJECTED (1)", "arm after "),
+        ("ardupilot", "MAV_RESULT_FAILED (4)", "arm refused"),
+    ],
 )
-def test_arm_refused_stops_the_run_and_the_others_land(tmp_path, autopilot, result):
+def test_arm_refused_stops_the_run_and_the_others_land(tmp_path, autopilot, result, attempts):
     doc = mission_doc("v_formation.yaml", emulator={"autopilot": autopilot})
+    doc["timeouts"]["armable_s"] = 20
     flight = fly(load(doc, tmp_path), refuse_arm=(2,))
     res = flight.result
     assert not res.ok
-    assert res.reason.startswith("yellow: arm refused: MAV_CMD_COMPONENT_ARM_DISARM (400)")
+    assert res.reason.startswith(f"yellow: {attempts}"), res.reason
+    assert "refused: MAV_CMD_COMPONENT_ARM_DISARM (400)" in res.reason
     assert result in res.reason
+    if autopilot == "px4":  # between 18 and 20 attempts, one a second
+        tries = int(res.reason.split("arm after ")[1].split()[0])
+        assert 15 <= tries <= 20, res.reason
+    else:  # ArduPilot says why
+        assert res.reason.endswith("; the vehicle said 'PreArm: Check failed'"), res.reason
     _all_down(flight)
     assert not flight.statuses[1].armed
     _record_complete(res.run_dir, 3)
+
+
+def test_an_arm_rejected_for_a_while_is_retried_and_the_formation_flies(tmp_path):
+    """PX4 SIH answers TEMPORARILY_REJECTED while its heading estimate settles, after reporting
+    its pre-arm checks passed: the arm is tried again until the vehicle takes it."""
+    flight = fly(
+        load(mission_doc("v_formation.yaml"), tmp_path), refuse_arm=(1, 3), refuse_arm_until_s=8.0
+    )
+    assert flight.result.ok, flight.result.reason
+    assert flight.result.first_formed_s is not None
+    recs = _record_complete(flight.result.run_dir, 3)
+    arm_acks = {
+        sid: [
+            r.msg.result
+            for r in recs
+            if r.msg.get_type() == "COMMAND_ACK"
+            and r.msg.command == 400
+            and r.msg.get_srcSystem() == sid
+        ]
+        for sid in (1, 2, 3)
+    }
+    for sid in (1, 3):  # rejected at least once, then accepted
+        assert arm_acks[sid][0] == 1 and arm_acks[sid][-1] == 0, arm_acks
+    assert arm_acks[2][0] == 0, arm_acks
 
 
 def test_offboard_refused_stops_the_run_and_the_others_land(tmp_path):
@@ -125,6 +160,7 @@ def test_sigint_to_the_cli_is_an_orderly_stop(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
+            proc.communicate()  # closes the pipes (else their warnings fail a later test)
     assert proc.returncode == 130, err
     assert "signal SIGINT: orderly stop" in out
     assert "fcdapf-gcs: interrupted" in err

@@ -8,6 +8,7 @@ streams SET_POSITION_TARGET_LOCAL_NED at 20 Hz; vehicle 3's local frame is offse
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -25,7 +26,9 @@ from fcdapf_mav.logs.cli import main as log_main
 from fcdapf_mav.logs.context import PLANNING_START_TEXT, ExportContext
 from fcdapf_mav.logs.csvout import CSV_COLUMNS, read_vehicle_csv
 from fcdapf_mav.logs.export import export_tlog
-from fcdapf_mav.logs.mavmodes import mode_name
+from fcdapf_mav.logs.mavmodes import ARDUCOPTER_MODES, PX4_AUTO_SUB_MODES, PX4_MAIN_MODES, mode_name
+from fcdapf_mav.logs.plot import plot_title, trajectory_figure
+from fcdapf_mav.logs.tracks import extract
 
 HOME = GeoPoint(47.397742, 8.545594, 488.0)
 EPOCH = 1_700_000_000.0
@@ -36,6 +39,7 @@ SPEED = 5.0  # m/s
 T_PLAN = 5.0  # s: planning start
 T_END = 30.0  # s
 ALT = 10.0  # m
+NAMES = ("yellow", "blue", "green")
 PX4_OFFBOARD = 6 << 16
 PX4_LOITER = (4 << 16) | (3 << 24)
 
@@ -213,8 +217,39 @@ def test_mode_names():
     assert mode_name(12, 129, 6 << 16) == "OFFBOARD"
     assert mode_name(12, 129, 100925440) == "AUTO.LAND"
     assert mode_name(12, 129, 50593792) == "AUTO.LOITER"
+    assert mode_name(12, 129, (4 << 16) | (42 << 24)) == "AUTO.42"
+    assert mode_name(12, 129, 99 << 16) == f"Mode({99 << 16})"
     assert mode_name(3, 129, 4) == "GUIDED"
     assert mode_name(3, 129, 9) == "LAND"
+    assert mode_name(3, 129, 12) == "Mode(12)"  # no ArduCopter mode 12
+    # ArduPilot's numbers depend on the vehicle type: 10 is AUTO on a plane, a copter has no 12
+    assert mode_name(3, 129, 10, mavlink2.MAV_TYPE_FIXED_WING) == "AUTO"
+    assert mode_name(3, 129, 12, mavlink2.MAV_TYPE_FIXED_WING) == "LOITER"
+    assert mode_name(0, 1, 7) == "Mode(7)"
+    assert mode_name(0, 0x50, 0) == "Mode(0x50)"
+
+
+def test_mode_names_agree_with_pymavlink():
+    """Every mode pymavlink knows is named as pymavlink names it (PX4 AUTO sub-modes with the
+    ``AUTO.`` prefix pymavlink's ``interpret_px4_mode`` leaves out)."""
+    px4 = [(m, 0) for m in PX4_MAIN_MODES if m != mavutil.PX4_CUSTOM_MAIN_MODE_AUTO]
+    px4 += [(mavutil.PX4_CUSTOM_MAIN_MODE_AUTO, sub) for sub in PX4_AUTO_SUB_MODES]
+    assert len(px4) >= 15
+    known = 0
+    for main, sub in px4:
+        custom = (main << 16) | (sub << 24)
+        ours = mode_name(mavlink2.MAV_AUTOPILOT_PX4, 0, custom)
+        theirs = mavutil.interpret_px4_mode(0, custom)
+        if theirs != "UNKNOWN":  # pymavlink names READY by constant only
+            prefix = "AUTO." if main == mavutil.PX4_CUSTOM_MAIN_MODE_AUTO else ""
+            assert ours == prefix + theirs
+            known += 1
+    assert known >= 14
+    for mav_type in (mavlink2.MAV_TYPE_QUADROTOR, mavlink2.MAV_TYPE_HEXAROTOR):
+        table = mavutil.mode_mapping_bynumber(mav_type)
+        assert table == ARDUCOPTER_MODES
+        for number, name in table.items():
+            assert mode_name(mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA, 129, number, mav_type) == name
 
 
 def test_export_matches_the_flight(flight: tuple[Path, dict[str, int]], tmp_path: Path):
@@ -293,3 +328,20 @@ def test_cli_export(flight, tmp_path: Path, capsys: pytest.CaptureFixture[str]):
     assert "wrote 3 CSV" in capsys.readouterr().out
     assert log_main(["export", str(tmp_path / "nope.tlog")]) == 2
     assert "no such run folder or tlog" in capsys.readouterr().err
+
+
+def test_plot_colours_follow_the_names_and_the_title_names_the_mission(flight):
+    path, _ = flight
+    ctx = dataclasses.replace(_ctx(), mission_name="v_formation")
+    rec = extract(read_tlog(path), ctx)
+    ax = trajectory_figure(rec, ctx, plot_title(ctx, path.name)).axes[0]
+    tracks = {ln.get_label(): ln.get_color() for ln in ax.get_lines() if ln.get_label() in NAMES}
+    assert tracks == {"yellow": "gold", "blue": "tab:blue", "green": "tab:green"}
+    assert ax.get_title() == "v_formation: trajectories (o start, s end, x slot)"
+    # a bare log (no mission): names are not colours -> the fixed palette; titled by the file
+    bare = ExportContext()
+    rec = extract(read_tlog(path), bare)
+    ax = trajectory_figure(rec, bare, plot_title(bare, path.name)).axes[0]
+    tracks = {ln.get_label(): ln.get_color() for ln in ax.get_lines() if ln.get_label()[0] != "_"}
+    assert tracks == {"sys1": "tab:blue", "sys2": "tab:orange", "sys3": "tab:green"}
+    assert ax.get_title().startswith("mav.tlog: ")

@@ -46,7 +46,8 @@ def test_visibility_bound_is_below_and_close_to_a_fine_grid_path(missions_dir) -
         grid_len = geodesic_distance(free, tuple(goal), 0.25)[tuple(start)]
         assert lengths[i] <= grid_len
         assert grid_len <= lengths[i] * 1.04
-    assert bound == pytest.approx(rest_to_rest_time_s(lengths.max(), 5.0, 3.0))
+    # arrived = within the 1 m tolerance of the slot
+    assert bound == pytest.approx(rest_to_rest_time_s(lengths.max() - 1.0, 5.0, 3.0))
 
 
 def test_polygon_bound_and_polygons_overlapping() -> None:
@@ -101,7 +102,7 @@ def test_formation_times_first_and_final_interval() -> None:
     assert first == pytest.approx(2.1, abs=0.11)  # gradient smears one sample at each edge
     assert final == pytest.approx(5.6, abs=0.11)
     m = compute_metrics(res)
-    assert m.formed and m.time_to_formation_s == final
+    assert m.formed and m.settled_s == final
     assert m.ratio == pytest.approx(final / m.bound_s)
     # Paths: 3 jumps of 5 m per vehicle.
     np.testing.assert_allclose(m.path_length_m, [15.0, 15.0])
@@ -134,3 +135,53 @@ def test_collision_events_are_counted_once_per_contact() -> None:
     assert m.min_vehicle_separation_m == pytest.approx(0.8)
     assert m.min_obstacle_clearance_m == pytest.approx(-0.1)
     assert replace(m, vehicle_collisions=0).vehicle_collisions == 0
+
+
+def _brute_force_lengths(obs, inflate_m, starts, goals) -> np.ndarray:
+    """The full visibility graph (every vertex pair), the reference for the tangent-edge graph."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    from fcdapf_mav.planner.visibility import (
+        _halfplanes,
+        inscribed_polygons,
+        segments_blocked,
+    )
+
+    polys = inscribed_polygons(obs, inflate_m, n_circle=24)
+    normals, offsets, valid = _halfplanes(polys)
+    verts = np.vstack(polys)
+    side = np.einsum("pek,vk->vpe", normals, verts) - offsets[None]
+    verts = verts[~np.any(np.all(np.where(valid[None], side < -1e-6, True), axis=-1), axis=-1)]
+    out = []
+    for s, g in zip(starts, goals, strict=True):
+        nodes = np.vstack([s, g, verts])
+        ii, jj = np.triu_indices(len(nodes), k=1)
+        ok = ~segments_blocked(nodes[ii], nodes[jj], normals, offsets, valid)
+        w = np.linalg.norm(nodes[ii[ok]] - nodes[jj[ok]], axis=1)
+        graph = csr_matrix((w, (ii[ok], jj[ok])), shape=(len(nodes), len(nodes)))
+        out.append(dijkstra(graph, directed=False, indices=0)[1])
+    return np.array(out)
+
+
+def test_tangent_edge_graph_equals_the_full_visibility_graph() -> None:
+    rng = np.random.default_rng(4)
+    detours = 0
+    for _ in range(8):
+        obs = []
+        for _ in range(int(rng.integers(2, 6))):
+            c = tuple(rng.uniform(0, 50, 2))
+            if rng.random() < 0.5:
+                obs.append(CircleObstacle(c, float(rng.uniform(2, 7))))
+            else:
+                h, a = rng.uniform(1, 5, 2), rng.uniform(0, math.pi)
+                rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+                box = np.array(c) + (np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]]) * h) @ rot.T
+                obs.append(PolygonObstacle(tuple(map(tuple, box))))
+        os_ = ObstacleSet.of(obs)
+        starts, goals = rng.uniform(0, 50, (3, 2)), rng.uniform(0, 50, (3, 2))
+        want = _brute_force_lengths(os_, 1.5, starts, goals)
+        got = shortest_path_lengths(os_, 1.5, starts, goals, n_circle=24)
+        np.testing.assert_allclose(got, want, rtol=1e-12)
+        detours += int(np.sum(want > np.linalg.norm(goals - starts, axis=1) + 1e-6))
+    assert detours >= 5  # the comparison covered paths that bend around obstacles

@@ -1,4 +1,7 @@
-"""Scenario YAML: the missions load; bad input is a ScenarioError naming key, value, expectation."""
+"""Scenario YAML: the missions load, paper cells become NED, V slots are assigned.
+
+Every shipped file and every broken case run through the loader in ``tests/test_mission_format.py``.
+"""
 
 from __future__ import annotations
 
@@ -68,67 +71,19 @@ def test_paper_coordinates_become_ned(missions_dir: Path) -> None:
     assert mo.finish_time_s == pytest.approx(32.0)
 
 
-@pytest.mark.parametrize(
-    ("changes", "key_path", "expected"),
-    [
-        ({"vehicles__0__goal_cells": [26, 21]}, "vehicles[0].goal_cells", "outside every static"),
-        ({"vehicles__1__start_cells": [101, 50]}, "vehicles[1].start_cells", "inside the map"),
-        ({"vehicles__0__start_cells": [float("nan"), 3]}, "vehicles[0].start_cells[0]", "finite"),
-        ({"map__m_per_cell": -1.0}, "map.m_per_cell", "> 0.0"),
-        ({"vehicles__0__name": _DELETE}, "vehicles[0].name", "required key"),
-        ({"map__size_cells": _DELETE}, "map.size_cells", "required key"),
-        ({"map__sise": 3}, "map.sise", "no such key"),
-        ({"vehicles__0__role": "leader"}, "vehicles[*].role", "exactly one 'leader'"),
-        ({"vehicles__0__role": "wingman"}, "vehicles[0].role", "one of leader, follower"),
-        (
-            {"obstacles__static__0__radius_cells": "big"},
-            "obstacles.static[0].radius_cells",
-            "a number",
-        ),
-        (
-            {"obstacles__static__0__type": "polygon"},
-            "obstacles.static[0].centre_cells",
-            "no such key for a polygon",
-        ),
-        ({"algorithm": {"name": "apf"}}, "algorithm.name", "one of fcd"),
-        (
-            {"algorithm": {"params": {"cruise_speed_m_s": 0.0}}},
-            "algorithm.params.cruise_speed_m_s",
-            "> 0",
-        ),
-        ({"vehicles__1__goal_cells": [50, 41]}, "vehicles[1] goal", "min_separation_m"),
-        ({"sim": {"dt_s": 0.03}}, "sim.dt_s", "divisor"),
-    ],
-)
-def test_bad_input_names_key_value_and_expectation(changes, key_path, expected) -> None:
-    with pytest.raises(ScenarioError) as info:
-        scenario_from_mapping(_doc(**changes), source="bad.yaml")
-    err = info.value
-    assert err.key_path == key_path
-    assert expected in err.expected
-    assert str(err).startswith(f"bad.yaml: {key_path} = ")
-
-
-def test_nan_from_yaml_and_non_convex_polygon(tmp_path: Path) -> None:
+def test_nan_and_inf_from_yaml(tmp_path: Path) -> None:
     doc = _doc()
     text = yaml.safe_dump(doc).replace("- 50\n  - 40", "- .nan\n  - 40")
     path = tmp_path / "nan.yaml"
     path.write_text(text)
     with pytest.raises(ScenarioError, match=r"goal_cells\[0\] = nan: expected a finite number"):
         load_scenario(path)
-    poly = {"type": "polygon", "vertices_cells": [[0, 0], [10, 0], [2, 2], [0, 10]]}
-    with pytest.raises(ScenarioError, match="convex") as info:
-        scenario_from_mapping(_doc(obstacles={"static": [poly]}))
-    assert info.value.key_path == "obstacles.static[0].vertices_cells"
-
-
-def test_missing_file_and_broken_yaml(tmp_path: Path) -> None:
-    with pytest.raises(ScenarioError, match="readable file"):
-        load_scenario(tmp_path / "nope.yaml")
-    bad = tmp_path / "bad.yaml"
-    bad.write_text("map: [1, 2\n")
-    with pytest.raises(ScenarioError, match="valid YAML"):
-        load_scenario(bad)
+    path.write_text(yaml.safe_dump(doc) + "sim: {stall_stop_s: .inf, t_max_s: .inf}\n")
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    assert (info.value.key_path, info.value.value) == ("sim.t_max_s", math.inf)
+    path.write_text(yaml.safe_dump(doc) + "sim: {stall_stop_s: .inf}\n")
+    assert load_scenario(path).sim.stall_stop_s == math.inf
 
 
 def test_v_formation_with_hungarian_assignment() -> None:

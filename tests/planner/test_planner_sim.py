@@ -98,3 +98,21 @@ def test_bad_time_step_is_rejected() -> None:
     bad = replace(sc, sim=replace(sc.sim, dt_s=0.03))  # 0.1 s planner period is not a multiple
     with pytest.raises(PlannerInputError, match="divisor"):
         simulate(bad)
+
+
+def test_stall_stop_ends_a_trapped_run_without_changing_its_track(missions_dir, surface) -> None:
+    from fcdapf_mav.planner.scenario import load_scenario
+
+    sc = load_scenario(missions_dir / "trap_u.yaml")
+    long = simulate(sc, "fcd", surface=surface, t_max_s=40.0)  # fcd parks in the cup
+    assert long.exit == "timeout"
+    stalled = simulate(
+        replace(sc, sim=replace(sc.sim, stall_stop_s=5.0)), "fcd", surface=surface, t_max_s=40.0
+    )
+    assert stalled.exit == "stalled"
+    k = stalled.t_s.size
+    assert k < long.t_s.size
+    np.testing.assert_array_equal(stalled.pos_ned_m, long.pos_ned_m[:k])
+    # still for the last 5 s: every velocity component at most 0.05 m/s
+    last = stalled.vel_ned_m_s[stalled.t_s >= stalled.t_s[-1] - 5.0]
+    assert np.abs(last).max() <= 0.05

@@ -2,23 +2,40 @@
 
 from __future__ import annotations
 
+from pymavlink import mavutil
+
 from fcdapf_mav.gcs.dialects.base import ModeRequest, register
+from fcdapf_mav.gcs.links.codec import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 from fcdapf_mav.gcs.telemetry import VehicleState, ekf_ok, prearm_ok
 
-MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
-GUIDED = 4
-BRAKE = 17
+_COPTER = mavutil.mode_mapping_byname(mavutil.mavlink.MAV_TYPE_QUADROTOR)
+GUIDED = _COPTER["GUIDED"]
+BRAKE = _COPTER["BRAKE"]
 
 
 class ArduPilotDialect:
     """ArduPilot Copter (HEARTBEAT autopilot 3)."""
 
     name = "ardupilot"
-    autopilot = 3
+    autopilot = mavutil.mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
     offboard = ModeRequest("GUIDED", MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, GUIDED, 0, GUIDED)
     hold = ModeRequest("BRAKE", MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, BRAKE, 0, BRAKE)
     guided_before_arming = True
     takeoff_altitude_param = ""
+    extra_telemetry_hz = {"EKF_STATUS_REPORT": 2.0}  # noqa: RUF012 - read only
+    armable_messages = ("LOCAL_POSITION_NED", "GPS_RAW_INT", "EKF_STATUS_REPORT", "SYS_STATUS")
+    # Copter's stream groups (which messages each carries is ArduPilot's, in GCS_Common /
+    # GCS_Mavlink.cpp); EXTENDED_SYS_STATE and ATTITUDE_QUATERNION are in none
+    data_stream_of = {  # noqa: RUF012 - read only
+        "SYS_STATUS": mavutil.mavlink.MAV_DATA_STREAM_EXTENDED_STATUS,
+        "GPS_RAW_INT": mavutil.mavlink.MAV_DATA_STREAM_EXTENDED_STATUS,
+        "GLOBAL_POSITION_INT": mavutil.mavlink.MAV_DATA_STREAM_POSITION,
+        "LOCAL_POSITION_NED": mavutil.mavlink.MAV_DATA_STREAM_POSITION,
+        "ATTITUDE": mavutil.mavlink.MAV_DATA_STREAM_EXTRA1,
+        "VFR_HUD": mavutil.mavlink.MAV_DATA_STREAM_EXTRA2,
+        "BATTERY_STATUS": mavutil.mavlink.MAV_DATA_STREAM_EXTRA3,
+        "EKF_STATUS_REPORT": mavutil.mavlink.MAV_DATA_STREAM_EXTRA3,
+    }
 
     def armable_reason(self, s: VehicleState) -> str:
         if not s.has_position:

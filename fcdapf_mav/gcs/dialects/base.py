@@ -33,6 +33,12 @@ class Dialect(Protocol):
     """True if the vehicle must be in the offboard mode before arming and takeoff (ArduPilot)."""
     takeoff_altitude_param: str
     """Parameter to set to the takeoff altitude before NAV_TAKEOFF ('' = use param7)."""
+    extra_telemetry_hz: dict[str, float]
+    """Messages this autopilot must be asked for beyond the mission's ``telemetry_hz`` (Hz)."""
+    armable_messages: tuple[str, ...]
+    """Messages :meth:`armable_reason` reads (named when one never arrives)."""
+    data_stream_of: dict[str, int]
+    """Message name -> REQUEST_DATA_STREAM group that carries it (the fallback)."""
 
     def armable_reason(self, s: VehicleState) -> str:
         """'' if the vehicle reports it can arm, else what it still lacks."""

@@ -4,10 +4,15 @@ from __future__ import annotations
 
 import math
 
+from pymavlink import mavutil
+
 from fcdapf_mav.gcs.dialects.base import ModeRequest, register
+from fcdapf_mav.gcs.links.codec import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 from fcdapf_mav.gcs.telemetry import VehicleState, prearm_ok
 
-MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
+OFFBOARD = mavutil.PX4_CUSTOM_MAIN_MODE_OFFBOARD
+AUTO = mavutil.PX4_CUSTOM_MAIN_MODE_AUTO
+AUTO_LOITER = mavutil.PX4_CUSTOM_SUB_MODE_AUTO_LOITER
 
 
 def px4_custom_mode(main: int, sub: int = 0) -> int:
@@ -19,13 +24,22 @@ class Px4Dialect:
     """PX4 autopilot (HEARTBEAT autopilot 12)."""
 
     name = "px4"
-    autopilot = 12
-    offboard = ModeRequest("OFFBOARD", MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6, 0, px4_custom_mode(6))
+    autopilot = mavutil.mavlink.MAV_AUTOPILOT_PX4
+    offboard = ModeRequest(
+        "OFFBOARD", MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, OFFBOARD, 0, px4_custom_mode(OFFBOARD)
+    )
     hold = ModeRequest(
-        "AUTO.LOITER", MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 3, px4_custom_mode(4, 3)
+        "AUTO.LOITER",
+        MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+        AUTO,
+        AUTO_LOITER,
+        px4_custom_mode(AUTO, AUTO_LOITER),
     )
     guided_before_arming = False
     takeoff_altitude_param = "MIS_TAKEOFF_ALT"
+    extra_telemetry_hz: dict[str, float] = {}  # noqa: RUF012 - read only
+    armable_messages = ("LOCAL_POSITION_NED", "GPS_RAW_INT", "SYS_STATUS")
+    data_stream_of: dict[str, int] = {}  # noqa: RUF012 - PX4 has no stream groups
 
     def armable_reason(self, s: VehicleState) -> str:
         if not s.has_position:

@@ -11,25 +11,33 @@ import numpy as np
 
 from fcdapf_mav.gcs.clock import Clock
 from fcdapf_mav.gcs.safety import SetpointGuard
+from fcdapf_mav.gcs.signing import Signing
 from fcdapf_mav.gcs.telemetry import VehicleState
 from fcdapf_mav.logs.tlog import TlogWriter
 
 DEFAULT_TELEMETRY_HZ = {
-    "LOCAL_POSITION_NED": 50.0,
     "ATTITUDE": 20.0,
+    "HIGHRES_IMU": 0.0,
+    "ATTITUDE_QUATERNION": 0.0,
     "GLOBAL_POSITION_INT": 10.0,
+    "ODOMETRY": 0.0,
+    "LOCAL_POSITION_NED": 50.0,
     "SYS_STATUS": 2.0,
     "EXTENDED_SYS_STATE": 5.0,
     "GPS_RAW_INT": 2.0,
     "BATTERY_STATUS": 1.0,
-    "ATTITUDE_QUATERNION": 0.0,
     "ALTITUDE": 0.0,
     "VFR_HUD": 0.0,
 }
-"""Telemetry the ground station asks for with SET_MESSAGE_INTERVAL (Hz; position at 50 Hz so the
-20 Hz planner never sees one older than 20 ms; 0 = stop the stream:
-PX4's onboard link sends ATTITUDE_QUATERNION at 50 Hz, ALTITUDE at 10 Hz and VFR_HUD at 4 Hz,
-none of which the ground station reads)."""
+"""Telemetry the ground station asks for with SET_MESSAGE_INTERVAL, in this order (Hz; 0 = stop
+the stream). Position at 50 Hz so the 20 Hz planner never sees one older than 20 ms. PX4's
+onboard link streams about 410 messages per second of vehicle time, half of them ATTITUDE
+(100 Hz), HIGHRES_IMU, ATTITUDE_QUATERNION (50 Hz each), GLOBAL_POSITION_INT (50 Hz) and
+ODOMETRY (30 Hz), which the ground station reads slower or not at all: those go first, which
+brings the link to about 150 messages per second. Three PX4 vehicles at speed factor 5 otherwise
+send 6000 a second, and the ground station's receive threads, sharing two cores with the
+simulators, fall behind and lose acknowledgements. The rates are per MAVLink link (PX4 instance,
+ArduPilot serial port): the vehicle's other links keep theirs."""
 
 
 @dataclass(frozen=True)
@@ -66,6 +74,11 @@ class LinkConfig:
     telemetry_hz: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_TELEMETRY_HZ))
     frame_offset_ne_m: tuple[float, float] = (0.0, 0.0)
     """Map-frame position of the vehicle's local-frame origin (m)."""
+    signing: Signing | None = None
+    """MAVLink 2 signing of this link (None = unsigned)."""
+    stream_fallback: bool = True
+    """Ask with REQUEST_DATA_STREAM for messages SET_MESSAGE_INTERVAL could not set (ArduPilot
+    before 4.0 and other older autopilots)."""
 
 
 class VehicleLink(Protocol):
@@ -78,8 +91,15 @@ class VehicleLink(Protocol):
 
     config: LinkConfig
 
+    clock: Clock
+    """This vehicle's time (its link's schedule, waits and link-loss check)."""
+
+    def open(self) -> None:
+        """Bind or connect the transport; send nothing (idempotent)."""
+
     def start(self) -> None:
-        """Open the connection, start heartbeats and reception."""
+        """Open the connection (if :meth:`open` was not called), start heartbeats and
+        reception."""
 
     def stop(self) -> None:
         """Stop streaming and reception, close the connection; idempotent."""
@@ -113,6 +133,12 @@ class VehicleLink(Protocol):
 
     def land(self, timeout_s: float) -> None:
         """Land and wait until landed and disarmed."""
+
+    def land_now(self) -> None:
+        """Send one land command without waiting for anything (last-resort failsafe)."""
+
+    def disarm(self) -> None:
+        """Disarm (refused by the vehicle while flying)."""
 
     def send_text(self, text: str) -> None:
         """Send a STATUSTEXT to the vehicle (run markers for the log)."""

@@ -7,32 +7,103 @@ source ids) and return the message object; the caller packs and sends it.
 from __future__ import annotations
 
 import math
+import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-MAV_TYPE_GCS = 6
-MAV_AUTOPILOT_INVALID = 8
-MAV_STATE_ACTIVE = 4
-MAV_FRAME_LOCAL_NED = 1
-TYPE_MASK_POSITION = 0x09F8
-"""Position + yaw (MAVSDK's ``set_position_ned``)."""
-TYPE_MASK_POSITION_VELOCITY = 0x09C0
-"""Position + velocity feed-forward + yaw."""
-TYPE_MASK_IGNORE_YAW = 0x0400
-MAV_CMD_SET_MESSAGE_INTERVAL = 511
-MAV_CMD_COMPONENT_ARM_DISARM = 400
-MAV_CMD_NAV_TAKEOFF = 22
-MAV_CMD_NAV_LAND = 21
-MAV_CMD_DO_SET_MODE = 176
-MAV_PARAM_TYPE_REAL32 = 9
-MAV_SEVERITY_INFO = 6
+if TYPE_CHECKING:
+    from fcdapf_mav.gcs.signing import Signing
+
+# protocol numbers: pymavlink's tables, never typed in (the emulator keeps its own on purpose)
+MAV_TYPE_GCS = mavlink2.MAV_TYPE_GCS
+MAV_AUTOPILOT_INVALID = mavlink2.MAV_AUTOPILOT_INVALID
+MAV_STATE_ACTIVE = mavlink2.MAV_STATE_ACTIVE
+MAV_FRAME_LOCAL_NED = mavlink2.MAV_FRAME_LOCAL_NED
+_IGNORE_ACCEL = (
+    mavlink2.POSITION_TARGET_TYPEMASK_AX_IGNORE
+    | mavlink2.POSITION_TARGET_TYPEMASK_AY_IGNORE
+    | mavlink2.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+)
+_IGNORE_VEL = (
+    mavlink2.POSITION_TARGET_TYPEMASK_VX_IGNORE
+    | mavlink2.POSITION_TARGET_TYPEMASK_VY_IGNORE
+    | mavlink2.POSITION_TARGET_TYPEMASK_VZ_IGNORE
+)
+TYPE_MASK_POSITION_VELOCITY = _IGNORE_ACCEL | mavlink2.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+"""Position + velocity feed-forward + yaw (0x09C0)."""
+TYPE_MASK_POSITION = TYPE_MASK_POSITION_VELOCITY | _IGNORE_VEL
+"""Position + yaw (0x09F8, MAVSDK's ``set_position_ned``)."""
+TYPE_MASK_IGNORE_YAW = mavlink2.POSITION_TARGET_TYPEMASK_YAW_IGNORE
+MAV_CMD_SET_MESSAGE_INTERVAL = mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL
+MAV_CMD_COMPONENT_ARM_DISARM = mavlink2.MAV_CMD_COMPONENT_ARM_DISARM
+MAV_CMD_NAV_TAKEOFF = mavlink2.MAV_CMD_NAV_TAKEOFF
+MAV_CMD_NAV_LAND = mavlink2.MAV_CMD_NAV_LAND
+MAV_CMD_DO_SET_MODE = mavlink2.MAV_CMD_DO_SET_MODE
+MAV_CMD_REQUEST_MESSAGE = mavlink2.MAV_CMD_REQUEST_MESSAGE
+MAV_PARAM_TYPE_REAL32 = mavlink2.MAV_PARAM_TYPE_REAL32
+MAV_SEVERITY_INFO = mavlink2.MAV_SEVERITY_INFO
+MAV_RESULT_ACCEPTED = mavlink2.MAV_RESULT_ACCEPTED
+MAV_RESULT_IN_PROGRESS = mavlink2.MAV_RESULT_IN_PROGRESS
+MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 
 
-def new_mavlink(sysid: int, compid: int) -> mavlink2.MAVLink:
-    """A MAVLink 2 encoder/parser with our source ids; robust parsing on."""
+def result_name(result: int) -> str:
+    """``TEMPORARILY_REJECTED`` for MAV_RESULT 1 (pymavlink's enum; the number if unknown)."""
+    entry = mavlink2.enums["MAV_RESULT"].get(result)
+    return entry.name.removeprefix("MAV_RESULT_") if entry is not None else str(result)
+
+
+def command_name(command: int) -> str:
+    """``COMPONENT_ARM_DISARM`` for MAV_CMD 400 (pymavlink's enum; the number if unknown)."""
+    entry = mavlink2.enums["MAV_CMD"].get(command)
+    return entry.name.removeprefix("MAV_CMD_") if entry is not None else str(command)
+
+
+DECODED = frozenset(
+    {
+        "HEARTBEAT",
+        "COMMAND_ACK",
+        "PARAM_VALUE",
+        "STATUSTEXT",
+        "ADSB_VEHICLE",
+        "LOCAL_POSITION_NED",
+        "ATTITUDE",
+        "GLOBAL_POSITION_INT",
+        "GPS_RAW_INT",
+        "SYS_STATUS",
+        "EKF_STATUS_REPORT",
+        "EXTENDED_SYS_STATE",
+        "BATTERY_STATUS",
+    }
+)
+"""Every message a vehicle link reads (telemetry.decode_into, acks, parameters, traffic, the
+clock); the receive path decodes only these and logs the rest undecoded."""
+TIME_STAMPED = frozenset({"LOCAL_POSITION_NED", "ATTITUDE", "GLOBAL_POSITION_INT", "SYS_STATUS"})
+"""Messages whose ``time_boot_ms`` drives a link's vehicle clock (SYS_STATUS has none: harmless)."""
+SIGNING_EPOCH_UNIX_S = 1420070400
+"""MAVLink 2 signing timestamps count 10 us units since 2015-01-01 00:00 UTC."""
+
+
+def new_mavlink(
+    sysid: int, compid: int, signing: Signing | None = None, verify: bool = False
+) -> mavlink2.MAVLink:
+    """A MAVLink 2 encoder (``verify=False``) or decoder (``verify=True``) with our source ids.
+
+    With ``signing``, an encoder signs every frame (link id and a timestamp starting now); a
+    decoder checks every signature, rejects replays per (link, system, component) and rejects
+    unsigned frames.
+    """
     mav = mavlink2.MAVLink(None, srcSystem=sysid, srcComponent=compid)
     mav.robust_parsing = True
+    if signing is not None:
+        sg = mav.signing
+        sg.secret_key = bytes(signing.key)
+        sg.link_id = signing.link_id
+        sg.sign_outgoing = not verify
+        sg.allow_unsigned_callback = None
+        sg.timestamp = int((max(time.time(), SIGNING_EPOCH_UNIX_S) - SIGNING_EPOCH_UNIX_S) * 1e5)
     return mav
 
 
@@ -110,3 +181,9 @@ def param_name(msg: object) -> str:
     if isinstance(pid, bytes):
         pid = pid.decode(errors="replace")
     return pid.rstrip("\x00")
+
+
+def request_data_stream(mav: mavlink2.MAVLink, target: int, stream_id: int, hz: float) -> object:
+    """REQUEST_DATA_STREAM: start stream group ``stream_id`` at ``hz`` (ArduPilot's SRn_ groups)."""
+    rate = max(1, min(round(hz), 0xFFFF))
+    return mav.request_data_stream_encode(target, 1, stream_id, rate, 1)

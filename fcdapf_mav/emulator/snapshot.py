@@ -1,0 +1,141 @@
+"""One vehicle's state as telemetry: the ``Snapshot`` the stream encoders read, and the battery.
+
+Split from vehicle.py (the MAVLink state machine): everything here only reads the vehicle.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from fcdapf_mav.control.api import Behaviour
+from fcdapf_mav.emulator import telemetry as tm
+from fcdapf_mav.emulator.modes import ModeKind
+from fcdapf_mav.geo import ned_to_geodetic
+from fcdapf_mav.state import PHI, PSI, THETA, VN, X
+
+if TYPE_CHECKING:
+    from fcdapf_mav.emulator.vehicle import EmulatedVehicle
+
+MAV_STATE_STANDBY = 3
+MAV_STATE_ACTIVE = 4
+MAV_STATE_CRITICAL = 5
+LANDED_ON_GROUND = 1
+LANDED_IN_AIR = 2
+LANDED_TAKEOFF = 3
+LANDED_LANDING = 4
+NOMINAL_CELL_V = 3.7
+"""Nominal LiPo cell voltage (V) for mAh <-> J."""
+
+
+def fill_snapshot(v: EmulatedVehicle, s: tm.Snapshot) -> None:
+    """Write vehicle ``v`` as it is now into ``s``, in MAVLink units and frames.
+
+    A vehicle whose physics failed (a non-finite state, counted in ``physics_errors``; the
+    fleet no longer integrates it) keeps reporting the last state it had, at the current time.
+    """
+    t = v.t_s
+    row = v.fleet.state[0].tolist()
+    s.t_s = t
+    s.boot_ms = int(t * 1000.0) & 0xFFFFFFFF
+    s.usec = int(t * 1e6)
+    s.unix_usec = int((v.start_unix_s + t) * 1e6)
+    if not all(math.isfinite(x) for x in row):
+        return
+    s.north_m, s.east_m, s.down_m = row[X], row[X + 1], row[X + 2]
+    s.vn_m_s, s.ve_m_s, s.vd_m_s = row[VN], row[VN + 1], row[VN + 2]
+    s.roll_rad, s.pitch_rad, s.yaw_rad = row[PHI], row[THETA], row[PSI]
+    s.p_rad_s, s.q_rad_s, s.r_rad_s = row[9], row[10], row[11]
+    lat, lon, alt = ned_to_geodetic(s.north_m, s.east_m, s.down_m, v.origin)
+    s.lat_e7, s.lon_e7, s.alt_amsl_m = round(lat * 1e7), round(lon * 1e7), alt
+    s.home_lat_e7 = round(v.home.lat_deg * 1e7)
+    s.home_lon_e7 = round(v.home.lon_deg * 1e7)
+    s.home_alt_m = v.home.alt_m
+    s.home_ned_m = v.home_local_ned_m
+    s.autopilot = v.flavour.autopilot
+    armed = v.armed
+    s.base_mode = v.flavour.base_mode(v)
+    s.custom_mode = v.mode.custom_mode
+    s.system_status = (
+        MAV_STATE_CRITICAL if v.failsafe else (MAV_STATE_ACTIVE if armed else MAV_STATE_STANDBY)
+    )
+    s.landed_state = landed_state(v)
+    s.vtol_state = v.flavour.vtol_state
+    ready = v.position_valid
+    s.local_valid = ready or v.flavour.local_position_before_ready
+    not_ready = tm.SENSORS_PRESENT & ~tm.SENSORS_NOT_READY
+    s.sensors_health = tm.SENSORS_PRESENT if ready else not_ready
+    s.gps_fix = 3 if ready else 1
+    s.satellites = 12 if ready else 3
+    battery(v, s)
+    omega = v.fleet.omega[0]
+    s.throttle_pct = min(100, int(100.0 * float(np.dot(omega, omega)) / v.omega_max_sq))
+    dropped = v.dropped_total()
+    received = max(1, v.counters.rx_frames + dropped)
+    s.errors_comm = dropped
+    s.drop_rate_comm = min(10000, int(10000 * dropped / received))
+    mask = v.flavour.target_type_mask(v)
+    sp = v.setpoint
+    if mask is None:
+        s.target = None
+    elif sp is not None and v.mode.kind == ModeKind.SETPOINT:
+        s.target = (1, mask, sp.echo_values())
+    else:  # the controller's own target: where it holds
+        s.target = (1, mask, (s.north_m, s.east_m, s.down_m, *(0.0,) * 6, s.yaw_rad, 0.0))
+
+
+def landed_state(v: EmulatedVehicle) -> int:
+    """EXTENDED_SYS_STATE.landed_state: on ground, taking off, landing or in the air."""
+    if v.landed:
+        return LANDED_ON_GROUND
+    beh = v.behaviour
+    if beh == Behaviour.TAKEOFF and not v.behaviour_done:
+        return LANDED_TAKEOFF
+    if beh == Behaviour.LAND:
+        return LANDED_LANDING
+    return LANDED_IN_AIR
+
+
+def battery_capacity_mah(v: EmulatedVehicle) -> float:
+    """Battery capacity (mAh) from the flavour's parameter."""
+    name = "BAT1_CAPACITY" if "BAT1_CAPACITY" in v.params else "BATT_CAPACITY"
+    return v.params.get(name)
+
+
+def battery_cells(v: EmulatedVehicle) -> int:
+    """Cells in series (PX4 BAT1_N_CELLS; 4 for the ArduPilot flavour)."""
+    return int(v.params.get("BAT1_N_CELLS")) if "BAT1_N_CELLS" in v.params else 4
+
+
+def battery(v: EmulatedVehicle, s: tm.Snapshot) -> None:
+    """Battery from the rotors' energy: electrical = mechanical / efficiency; linear V(SoC)."""
+    eta = v.cfg.battery_efficiency
+    cells = battery_cells(v)
+    capacity_j = battery_capacity_mah(v) * 1e-3 * 3600.0 * NOMINAL_CELL_V * cells
+    used_j = float(v.fleet.energy_j[0]) / eta
+    power_w = float(v.fleet.power_w[0]) / eta
+    soc = max(0.0, 1.0 - used_j / capacity_j)
+    cfg = v.cfg
+    empty, full = cfg.battery_cell_empty_v, cfg.battery_cell_full_v
+    volts = cells * (empty + (full - empty) * soc)
+    s.batt_voltage_v = volts
+    s.batt_current_a = power_w / volts
+    s.batt_remaining_pct = round(100.0 * soc)
+    s.batt_consumed_mah = used_j / (NOMINAL_CELL_V * cells) / 3.6
+    s.batt_energy_j = used_j
+    s.batt_time_remaining_s = int(soc * capacity_j / power_w) if power_w > 1.0 else 0
+
+
+__all__ = [
+    "LANDED_IN_AIR",
+    "LANDED_LANDING",
+    "LANDED_ON_GROUND",
+    "LANDED_TAKEOFF",
+    "battery",
+    "battery_capacity_mah",
+    "battery_cells",
+    "fill_snapshot",
+    "landed_state",
+]
