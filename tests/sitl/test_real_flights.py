@@ -35,6 +35,13 @@ REAL_FORMATION_S = 600.0
 linger in a local minimum of the potential map before an obstacle for a minute or two before it
 slips past (ArduPilot experiment 3: 120 s once, not within 300 s once; docs/real-vehicles.md):
 a planner finding these flights report, not a link failure they exist to catch."""
+MAP_ALGORITHM = "fcdapf_geo"
+"""Experiments 2 and 3 fly the paper's maps with the geodesic variant. With the paper's ``fcdapf``
+yellow meets the obstacle at (25, 20) head on (it lies 1 m from the straight line to its goal);
+on real ArduPilot where it tips off that front is chaotic, and in one CI run it was still
+dancing there after 550 s (other runs: 38-66 s, docs/real-vehicles.md). Experiment 1 flies the
+paper's ``fcdapf`` on both autopilots; these two exist to fly the obstacle maps and the ADS-B
+traffic through the real stack, which the geodesic variant does without local minima."""
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -70,16 +77,21 @@ def sitl(sitl_directory: Path, tmp_path: Path) -> Iterator[Any]:
 
 
 def mission_copy(src: Path, tmp_path: Path, **changes: Any) -> Path:
-    """``src`` with ``changes`` applied (``vehicles_link`` sets every vehicle's backend), its
-    scenario made absolute, logs under tmp."""
+    """``src`` with ``changes`` applied (``vehicles_link`` sets every vehicle's backend,
+    ``algorithm`` the scenario's planner), its scenario made absolute, logs under tmp."""
     doc = yaml.safe_load(src.read_text())
     link = changes.pop("vehicles_link", None)
+    algorithm = changes.pop("algorithm", None)
     if link is not None:
         for v in doc["vehicles"]:
             v["link"] = link
-    if isinstance(doc["scenario"], str):
-        doc["scenario"] = str((src.parent / doc["scenario"]).resolve())
     doc.update(changes)
+    if algorithm is not None:
+        if isinstance(doc["scenario"], str):
+            doc["scenario"] = yaml.safe_load((src.parent / doc["scenario"]).read_text())
+        doc["scenario"]["algorithm"] = {"name": algorithm}
+    elif isinstance(doc["scenario"], str):
+        doc["scenario"] = str((src.parent / doc["scenario"]).resolve())
     doc["log"] = {"dir": str(tmp_path / "runs")}
     doc["timeouts"] = dict(doc.get("timeouts", {}), formation_s=REAL_FORMATION_S)
     out = tmp_path / src.name
@@ -140,10 +152,10 @@ def test_ardupilot_sitl_raw_flies_the_v_formation(sitl, tmp_path):
 
 
 def test_ardupilot_sitl_flies_experiment_2(sitl, tmp_path):
-    """The paper's experiment 2 (four static obstacles) on real ArduPilot."""
+    """The paper's experiment 2 (four static obstacles) on real ArduPilot (``MAP_ALGORITHM``)."""
     src = MISSIONS / "v_formation_ardupilot_sitl.yaml"
     exp2 = yaml.safe_load((MISSIONS / "v_formation_exp2.yaml").read_text())
-    mission = mission_copy(src, tmp_path, scenario=exp2["scenario"])
+    mission = mission_copy(src, tmp_path, scenario=exp2["scenario"], algorithm=MAP_ALGORITHM)
     sitl("ardupilot", mission, ARDUPILOT_SPEEDUP)
     run_dir = tmp_path / "run"
     summary = fly(mission, run_dir, ARDUPILOT_SPEEDUP)
@@ -152,12 +164,13 @@ def test_ardupilot_sitl_flies_experiment_2(sitl, tmp_path):
 
 def test_ardupilot_sitl_flies_experiment_3_with_the_obstacle_as_adsb(sitl, tmp_path):
     """The paper's experiment 3: the moving obstacle reaches the ground station as ADSB_VEHICLE
-    from the simulated receiver (``fcdapf-gcs traffic``), starting at the planning start."""
+    from the simulated receiver (``fcdapf-gcs traffic``), starting at the planning start
+    (``MAP_ALGORITHM``)."""
     from fcdapf_mav.gcs.mission import load_mission
     from fcdapf_mav.gcs.traffic_source import source_for
 
     src = MISSIONS / "v_formation_exp3_ardupilot_sitl.yaml"
-    mission = mission_copy(src, tmp_path)
+    mission = mission_copy(src, tmp_path, algorithm=MAP_ALGORITHM)
     sitl("ardupilot", src, ARDUPILOT_SPEEDUP)
     source = source_for(load_mission(mission), ARDUPILOT_SPEEDUP).start()
     run_dir = tmp_path / "run"
