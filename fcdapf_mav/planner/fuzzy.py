@@ -60,6 +60,8 @@ import numpy as np
 import skfuzzy as fuzz
 from skfuzzy import control as ctrl
 
+from fcdapf_mav.planner.geometry import clamp
+
 logger = logging.getLogger(__name__)
 
 DIST_MAX_M = 25.0
@@ -196,8 +198,8 @@ class ExactFuzzy:
 def _prepare(
     d: np.ndarray | float, c: np.ndarray | float, h: np.ndarray | float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    d = np.clip(np.asarray(d, dtype=np.float64), 0.0, DIST_MAX_M)
-    c = np.clip(np.asarray(c, dtype=np.float64), 0.0, CLEARANCE_MAX_M)
+    d = clamp(np.asarray(d, dtype=np.float64), 0.0, DIST_MAX_M)
+    c = clamp(np.asarray(c, dtype=np.float64), 0.0, CLEARANCE_MAX_M)
     h = np.asarray(h, dtype=np.float64)
     h = np.where(np.abs(h) > PI, (h + PI) % (2.0 * PI) - PI, h)
     d, c, h = np.broadcast_arrays(d, c, h)

@@ -10,6 +10,12 @@ from __future__ import annotations
 import numpy as np
 
 
+def clamp(x: np.ndarray | float, lo: np.ndarray | float, hi: np.ndarray | float) -> np.ndarray:
+    """``np.clip(x, lo, hi)`` (NaN stays NaN) at a fraction of its cost on the planner's small
+    arrays: ``np.clip`` spends microseconds per call checking dtype limits."""
+    return np.minimum(np.maximum(x, lo), hi)
+
+
 def wrap_angle(angle_rad: np.ndarray | float) -> np.ndarray:
     """Wrap angles to ``[-pi, pi)`` (rad)."""
     return (np.asarray(angle_rad) + np.pi) % (2.0 * np.pi) - np.pi
@@ -56,7 +62,7 @@ def segment_distance(points_ne_m: np.ndarray, a_ne_m: np.ndarray, b_ne_m: np.nda
     extra = a_ne_m.ndim - 1
     p = points_ne_m.reshape(points_ne_m.shape[:-1] + (1,) * extra + (2,))
     ap = p - a_ne_m
-    t = np.clip(np.einsum("...i,...i->...", ap, ab) / safe, 0.0, 1.0)
+    t = clamp(np.einsum("...i,...i->...", ap, ab) / safe, 0.0, 1.0)
     t = np.where(denom > 0.0, t, 0.0)
     closest = a_ne_m + t[..., None] * ab
     d = p - closest
@@ -90,18 +96,21 @@ def orient_positive(vertices_ne_m: np.ndarray) -> np.ndarray:
 
 
 def convex_polygons_signed_distance(
-    points_ne_m: np.ndarray, vertices_ne_m: np.ndarray, valid: np.ndarray
+    points_ne_m: np.ndarray,
+    vertices_ne_m: np.ndarray,
+    valid: np.ndarray,
+    edge_ends_ne_m: np.ndarray | None = None,
 ) -> np.ndarray:
     """Signed distance from points ``(..., 2)`` to convex polygons ``(P, V, 2)`` -> ``(..., P)``
     (m).
 
     Polygons with fewer than ``V`` vertices are padded: ``valid (P, V)`` marks the real edges (edge
     ``k`` runs from vertex ``k`` to the next valid vertex). Vertices must be positively oriented
-    (:func:`orient_positive`).
+    (:func:`orient_positive`). ``edge_ends_ne_m`` is :func:`polygon_edge_ends` of the polygons,
+    for callers that ask many times about the same ones.
     """
     a = vertices_ne_m
-    nxt = _next_valid_index(valid)
-    b = np.take_along_axis(vertices_ne_m, nxt[..., None], axis=1)
+    b = polygon_edge_ends(vertices_ne_m, valid) if edge_ends_ne_m is None else edge_ends_ne_m
     d = segment_distance(points_ne_m, a, b)  # (..., P, V)
     d = np.where(valid, d, np.inf)
     dmin = d.min(axis=-1)
@@ -109,6 +118,13 @@ def convex_polygons_signed_distance(
     side = cross2(b - a, p - a)  # (..., P, V): >= 0 on the interior side of the edge
     inside = np.all(np.where(valid, side >= 0.0, True), axis=-1)
     return np.where(inside, -dmin, dmin)
+
+
+def polygon_edge_ends(vertices_ne_m: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """End vertex ``(P, V, 2)`` of each edge of padded polygons (see
+    :func:`convex_polygons_signed_distance`)."""
+    nxt = _next_valid_index(valid)
+    return np.take_along_axis(vertices_ne_m, nxt[..., None], axis=1)
 
 
 def _next_valid_index(valid: np.ndarray) -> np.ndarray:

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fcdapf_mav.planner.errors import PlannerInputError
+from fcdapf_mav.planner.geometry import clamp
 from fcdapf_mav.planner.obstacles import MovingObstacleSet, ObstacleSet
 
 
@@ -114,7 +115,7 @@ class GridMap:
         """Points ``(..., 2)`` clipped into the map shrunk by ``margin_m`` (m)."""
         lo = self.origin + margin_m
         hi = self.origin + self.size_ne_m - margin_m
-        return np.clip(points_ne_m, lo, hi)
+        return clamp(points_ne_m, lo, hi)
 
     def centres(self) -> np.ndarray:
         """Centres of every cell, ``(n_north, n_east, 2)`` (m)."""
@@ -271,8 +272,8 @@ class KnownMaps:
         Off-map cells count as occupied.
         """
         inb = self.grid.in_bounds(cells)
-        ci = np.clip(cells[..., 0], 0, self.grid.n_north - 1)
-        cj = np.clip(cells[..., 1], 0, self.grid.n_east - 1)
+        ci = clamp(cells[..., 0], 0, self.grid.n_north - 1)
+        cj = clamp(cells[..., 1], 0, self.grid.n_east - 1)
         return self.stack[self.set_id[:, None], ci, cj] | ~inb
 
     def occupancy(self, i: int) -> np.ndarray:

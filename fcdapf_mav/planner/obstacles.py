@@ -9,6 +9,8 @@ rectangles): convexity keeps the signed distance exact and the visibility-graph 
 
 from __future__ import annotations
 
+import functools
+
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -18,6 +20,7 @@ from fcdapf_mav.planner.errors import PlannerInputError
 from fcdapf_mav.planner.geometry import (
     circle_signed_distance,
     convex_polygons_signed_distance,
+    polygon_edge_ends,
     is_convex_polygon,
     orient_positive,
 )
@@ -97,7 +100,10 @@ class MovingObstacle:
         if not np.isfinite(self.start_time_s):
             raise PlannerInputError("MovingObstacle.start_time_s", self.start_time_s, "finite")
 
-    def _legs(self) -> tuple[np.ndarray, np.ndarray]:
+    @functools.cached_property
+    def _legs_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """Waypoints (closed if ``loop``) and the cumulative path length at each (computed once:
+        a simulation asks for a position every step)."""
         w = np.asarray(self.waypoints_ne_m, dtype=np.float64)
         if self.loop and w.shape[0] > 1:
             w = np.vstack([w, w[:1]])
@@ -107,7 +113,7 @@ class MovingObstacle:
     @property
     def path_length_m(self) -> float:
         """Length of the waypoint path (closed if ``loop``) (m)."""
-        return float(self._legs()[1][-1])
+        return float(self._legs_arrays[1][-1])
 
     @property
     def finish_time_s(self) -> float:
@@ -119,7 +125,7 @@ class MovingObstacle:
 
     def position_at(self, t_s: float) -> np.ndarray:
         """Position ``(2,)`` (north_m, east_m) at time ``t_s`` (s)."""
-        w, cum = self._legs()
+        w, cum = self._legs_arrays
         if cum[-1] <= 0.0:
             return w[0].copy()
         s = self.speed_m_s * max(t_s - self.start_time_s, 0.0)
@@ -130,7 +136,7 @@ class MovingObstacle:
 
     def velocity_at(self, t_s: float) -> np.ndarray:
         """Velocity ``(2,)`` (m/s) at time ``t_s``: the current leg's direction times the speed."""
-        w, cum = self._legs()
+        w, cum = self._legs_arrays
         moving = t_s >= self.start_time_s and cum[-1] > 0.0
         s = self.speed_m_s * max(t_s - self.start_time_s, 0.0)
         if not moving or (not self.loop and s >= cum[-1]):
@@ -155,6 +161,7 @@ class ObstacleSet:
     circle_ids: np.ndarray = field(init=False, repr=False)
     polygon_vertices_ne_m: np.ndarray = field(init=False, repr=False)
     polygon_valid: np.ndarray = field(init=False, repr=False)
+    polygon_edge_ends_ne_m: np.ndarray = field(init=False, repr=False)
     polygon_ids: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -175,6 +182,7 @@ class ObstacleSet:
         object.__setattr__(self, "circle_ids", np.array([j for j, _ in circles], dtype=np.intp))
         object.__setattr__(self, "polygon_vertices_ne_m", verts)
         object.__setattr__(self, "polygon_valid", valid)
+        object.__setattr__(self, "polygon_edge_ends_ne_m", polygon_edge_ends(verts, valid))
         object.__setattr__(self, "polygon_ids", np.array([j for j, _ in polys], dtype=np.intp))
 
     @classmethod
@@ -202,7 +210,10 @@ class ObstacleSet:
             )
         if self.polygon_ids.size:
             out[..., self.polygon_ids] = convex_polygons_signed_distance(
-                points_ne_m, self.polygon_vertices_ne_m, self.polygon_valid
+                points_ne_m,
+                self.polygon_vertices_ne_m,
+                self.polygon_valid,
+                self.polygon_edge_ends_ne_m,
             )
         return out
 

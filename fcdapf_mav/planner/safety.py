@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from fcdapf_mav.planner.errors import NoSafeSetpointError
+from fcdapf_mav.planner.geometry import clamp
 from fcdapf_mav.planner.grid import GridMap, KnownMaps
 
 _EDGE_MARGIN_CELLS = 1e-3
@@ -112,7 +113,7 @@ def _nearest_safe_cell(
     radii_infl_m: np.ndarray,
     visible: np.ndarray,
 ) -> np.ndarray:
-    c = np.clip(grid.cell_of(pos), 0, np.array(grid.shape) - 1)
+    c = clamp(grid.cell_of(pos), 0, np.array(grid.shape) - 1)
     occ = known.occupancy(i)
     radius = 2
     while True:

@@ -46,7 +46,13 @@ from scipy.spatial import cKDTree
 
 from fcdapf_mav.planner.errors import PlannerInputError
 from fcdapf_mav.planner.fuzzy import FuzzySurface, default_surface
-from fcdapf_mav.planner.geometry import bearing, segment_distance, unit_from_bearing, wrap_angle
+from fcdapf_mav.planner.geometry import (
+    bearing,
+    clamp,
+    segment_distance,
+    unit_from_bearing,
+    wrap_angle,
+)
 from fcdapf_mav.planner.grid import KnownMaps, World
 from fcdapf_mav.planner.potential import PotentialParams, attraction, repulsion
 from fcdapf_mav.planner.safety import enforce_safe_setpoints, is_safe
@@ -405,7 +411,7 @@ class GridPotentialPlanner(ABC):
         reaction = np.linalg.norm(vel, axis=1) * p.planner_period_s
         room = np.maximum(np.minimum(clearance - reaction, ctx.dist_goal), 0.0)
         brake = np.sqrt(2.0 * p.brake_accel_m_s2 * room)
-        speed = np.minimum(np.clip(speed_frac, 0.0, 1.0) * p.cruise_speed_m_s, brake)
+        speed = np.minimum(clamp(speed_frac, 0.0, 1.0) * p.cruise_speed_m_s, brake)
         speed = np.where(
             status == VehicleStatus.ESCAPING, np.minimum(speed, p.escape_speed_m_s), speed
         )
@@ -470,7 +476,7 @@ class GridPotentialPlanner(ABC):
         p = self.params
         world = self.world
         grid = world.grid
-        cell = np.clip(grid.cell_of(pos), 0, np.array(grid.shape) - 1)
+        cell = clamp(grid.cell_of(pos), 0, np.array(grid.shape) - 1)
         cells = cell[:, None, :] + WINDOW_OFFSETS[None]
         centres = grid.centre_of(cells)
         blocked = self.known.occupied(cells)
@@ -546,8 +552,7 @@ class GridPotentialPlanner(ABC):
         probe = ctx.pos + _PROBE_M * direction
         c = np.full(self.n, np.inf)
         if len(self.world.static):
-            sd0 = self.world.static.signed_distance(ctx.pos)
-            sd1 = self.world.static.signed_distance(probe)
+            sd0, sd1 = self.world.static.signed_distance(np.stack([ctx.pos, probe]))
             use = self.known.known & (sd1 < sd0)
             c = np.minimum(c, np.where(use, sd0 - self.world.safety_radius_m, np.inf).min(axis=1))
         if ctx.moving_ne_m.shape[0]:

@@ -34,6 +34,7 @@ from fcdapf_mav.planner.algorithms.base import (
 )
 from fcdapf_mav.planner.algorithms.registry import register
 from fcdapf_mav.planner.geodesic import clearance_cost, geodesic_distance
+from fcdapf_mav.planner.geometry import clamp
 
 CLEARANCE_RADIUS_M = 3.0
 """Cells closer than this to an occupied cell cost more to cross (m)."""
@@ -90,8 +91,8 @@ class FCDAPFGeo(GridPotentialPlanner):
         """Geodesic attraction + vehicle and moving-obstacle repulsion, capped; unreachable =
         inf."""
         grid = self.world.grid
-        ci = np.clip(ctx.cells[..., 0], 0, grid.n_north - 1)
-        cj = np.clip(ctx.cells[..., 1], 0, grid.n_east - 1)
+        ci = clamp(ctx.cells[..., 0], 0, grid.n_north - 1)
+        cj = clamp(ctx.cells[..., 1], 0, grid.n_east - 1)
         g = self._fields[self._field_id[:, None], ci, cj].astype(np.float64)
         lost = ~np.isfinite(g).any(axis=1)
         if lost.any():
