@@ -132,8 +132,8 @@ def _deps_stamp() -> int:
 DEPS_STAMP = _deps_stamp()
 """Hash of the sources this kernel inlines; compiled in as a constant (see module docstring)."""
 
-# The model's RK4, compiled afresh from its Python source into this kernel (the dispatcher in
-# dynamics.py has its own disk cache, which the stamp above cannot refresh).
+# The model's RK4, compiled afresh from its Python source into this kernel (inlined, so that the
+# stamp above covers it, rather than called through dynamics.py's own dispatcher).
 _rk4_into = njit(error_model="numpy", inline="always")(dynamics.rk4_into.py_func)
 
 

@@ -8,7 +8,7 @@ Names and defaults follow PX4 v1.14/1.15 (``mc_pos_control``, ``mc_att_control``
   physical units for THIS airframe: the rate PID outputs an angular acceleration (rad/s^2) that the
   controller multiplies by the inertia, so ``P`` is in 1/s, ``I`` in 1/s^2 and ``D`` is
   dimensionless. PX4's numbers are normalised by its actuator scaling and do not transfer.
-* ``MPC_TILTMAX_AIR`` defaults to 35 deg (the project's issue 2 asks for about 35), not PX4's 45.
+* ``MPC_TILTMAX_AIR`` defaults to 35 deg (the project's flight envelope), not PX4's 45.
 
 Run-time changes go through ``ControlParams.replace(NAME=value)`` (validated); the compiled kernels
 read ``ControlParams.packed()``, laid out by the ``CP_*`` index constants below.
@@ -69,7 +69,7 @@ class ControlParams:
     MPC_ACC_DOWN_MAX: float = _p(3.0, "m/s^2", 0.1, 9.0)
     """Limit on the downward acceleration setpoint (< g, so thrust stays positive)."""
     MPC_TILTMAX_AIR: float = _p(35.0, "deg", 5.0, 85.0, _DEG)
-    """Maximum tilt of the thrust vector from vertical (PX4 default 45; issue 2 asks for ~35)."""
+    """Maximum tilt of the thrust vector from vertical (PX4 default 45; the project flies at 35)."""
     MPC_THR_MIN: float = _p(0.12, "-", 0.0, 0.8)
     """Minimum collective thrust in flight, as a fraction of the airframe's maximum thrust."""
     MPC_THR_MAX: float = _p(1.0, "-", 0.1, 1.0)

@@ -6,12 +6,10 @@ mix-up or a stale map never reaches a vehicle. All positions are map-frame NED m
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
-
-from fcdapf_mav.logs.context import CircleObstacle
 
 
 @dataclass(frozen=True)
@@ -41,13 +39,11 @@ class Geofence:
 class SetpointGuard:
     """Geofence plus static obstacles inflated by ``margin_m``.
 
-    ``signed_distance`` (e.g. the planner's ``ObstacleSet.signed_distance``) maps a point
-    ``(2,)`` north/east (m) to its signed distances ``(M,)`` (m) from every obstacle surface;
-    ``obstacles`` are plain circles for callers without the planner.
+    ``signed_distance`` (the planner's ``ObstacleSet.signed_distance``) maps a point ``(2,)``
+    north/east (m) to its signed distances ``(M,)`` (m) from every obstacle surface.
     """
 
     fence: Geofence | None = None
-    obstacles: Sequence[CircleObstacle] = field(default_factory=tuple)
     margin_m: float = 0.0
     signed_distance: Callable[[np.ndarray], np.ndarray] | None = None
 
@@ -67,12 +63,5 @@ class SetpointGuard:
                 return (
                     f"inside known obstacle {j} (distance to its surface {d[j]:.2f} m < "
                     f"margin {self.margin_m:g} m)"
-                )
-        for ob in self.obstacles:
-            d = float(np.hypot(p[0] - ob.north_m, p[1] - ob.east_m))
-            if d < ob.radius_m + self.margin_m:
-                return (
-                    f"inside obstacle at N{ob.north_m:g} E{ob.east_m:g} "
-                    f"(distance {d:.2f} m < radius {ob.radius_m:g} + margin {self.margin_m:g} m)"
                 )
         return ""

@@ -104,8 +104,8 @@ def make_guard(mission: Any) -> Any:
 
 def export_context(mission: Any) -> Any:
     """:class:`~fcdapf_mav.logs.context.ExportContext` of the mission."""
-    from fcdapf_mav.logs.context import CircleObstacle, ExportContext
-    from fcdapf_mav.planner.obstacles import CircleObstacle as PlannerCircle
+    from fcdapf_mav.logs.context import ExportContext, ObstacleOutline
+    from fcdapf_mav.planner.obstacles import CircleObstacle
 
     sc = mission.scenario
     w = sc.world
@@ -117,10 +117,13 @@ def export_context(mission: Any) -> Any:
         goals[sysid] = (float(planner.slots_ne_m[i, 0]), float(planner.slots_ne_m[i, 1]))
     o = np.asarray(w.grid.origin, dtype=np.float64)
     size = np.asarray(w.grid.size_ne_m, dtype=np.float64)
-    circles = tuple(
-        CircleObstacle(float(ob.centre_ne_m[0]), float(ob.centre_ne_m[1]), float(ob.radius_m))
+    outlines = tuple(
+        ObstacleOutline.disc(
+            (float(ob.centre_ne_m[0]), float(ob.centre_ne_m[1])), float(ob.radius_m)
+        )
+        if isinstance(ob, CircleObstacle)
+        else ObstacleOutline(tuple((float(n), float(e)) for n, e in ob.vertices_ne_m))
         for ob in w.static.obstacles
-        if isinstance(ob, PlannerCircle)
     )
     return ExportContext(
         names=names,
@@ -137,6 +140,6 @@ def export_context(mission: Any) -> Any:
         ),
         home=mission.home,
         map_ne_m=(float(o[0]), float(o[0] + size[0]), float(o[1]), float(o[1] + size[1])),
-        obstacles=circles,
+        obstacles=outlines,
         mission_name=mission.name,
     )

@@ -18,12 +18,28 @@ PLANNING_END_TEXT = "fcdapf: planning end"
 
 
 @dataclass(frozen=True)
-class CircleObstacle:
-    """A static obstacle in the map frame: centre north/east (m) and radius (m)."""
+class ObstacleOutline:
+    """A static obstacle's outline in the map frame, for the plot: vertices ``(north_m, east_m)``
+    in order (a disc comes as a many-sided polygon). The planner's obstacles
+    (``fcdapf_mav.planner.obstacles``) are the shapes the flight used; the export only draws."""
 
-    north_m: float
-    east_m: float
-    radius_m: float
+    vertices_ne_m: tuple[tuple[float, float], ...]
+
+    @classmethod
+    def disc(
+        cls, centre_ne_m: tuple[float, float], radius_m: float, sides: int = 72
+    ) -> ObstacleOutline:
+        """The outline of a disc of ``radius_m`` (m) around ``centre_ne_m``."""
+        n0, e0 = centre_ne_m
+        return cls(
+            tuple(
+                (
+                    n0 + radius_m * math.cos(2.0 * math.pi * k / sides),
+                    e0 + radius_m * math.sin(2.0 * math.pi * k / sides),
+                )
+                for k in range(sides)
+            )
+        )
 
 
 @dataclass(frozen=True)
@@ -39,7 +55,7 @@ class ExportContext:
         safety_distance_m: minimum allowed distance between two vehicles (m).
         home: geographic position of the map-frame origin, if known.
         map_ne_m: ``(north_min, north_max, east_min, east_max)`` of the map (m), if known.
-        obstacles: static obstacles, drawn on the plot.
+        obstacles: outlines of the static obstacles, drawn on the plot.
         mission_name: the mission's name, the title of the plot ("" for a bare log).
     """
 
@@ -51,7 +67,7 @@ class ExportContext:
     safety_distance_m: float | None = None
     home: GeoPoint | None = None
     map_ne_m: tuple[float, float, float, float] | None = None
-    obstacles: tuple[CircleObstacle, ...] = ()
+    obstacles: tuple[ObstacleOutline, ...] = ()
     mission_name: str = ""
 
     def name_of(self, sysid: int) -> str:

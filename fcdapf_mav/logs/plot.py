@@ -49,7 +49,7 @@ def trajectory_figure(rec: FlightRecord, ctx: ExportContext, title: str = "") ->
     """The figure :func:`plot_trajectories` saves (one axes; vehicle tracks labelled by name)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
-    from matplotlib.patches import Circle
+    from matplotlib.patches import Circle, Polygon
 
     fig = Figure(figsize=(7, 7), dpi=110)
     FigureCanvasAgg(fig)
@@ -67,7 +67,9 @@ def trajectory_figure(rec: FlightRecord, ctx: ExportContext, title: str = "") ->
             ax.plot(goal[1], goal[0], "x", color=c, ms=10, mew=2)
             ax.add_patch(Circle((goal[1], goal[0]), ctx.tolerance_m, fill=False, color=c, ls=":"))
     for ob in ctx.obstacles:
-        ax.add_patch(Circle((ob.east_m, ob.north_m), ob.radius_m, color="0.35", alpha=0.6))
+        ax.add_patch(
+            Polygon([(e, n) for n, e in ob.vertices_ne_m], closed=True, color="0.35", alpha=0.6)
+        )
     for ob in rec.obstacles.values():
         ax.plot(
             ob.pos_ned_m[:, 1],

@@ -10,7 +10,6 @@ rectangles): convexity keeps the signed distance exact and the visibility-graph 
 from __future__ import annotations
 
 import functools
-
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -20,9 +19,9 @@ from fcdapf_mav.planner.errors import PlannerInputError
 from fcdapf_mav.planner.geometry import (
     circle_signed_distance,
     convex_polygons_signed_distance,
-    polygon_edge_ends,
     is_convex_polygon,
     orient_positive,
+    polygon_edge_ends,
 )
 
 

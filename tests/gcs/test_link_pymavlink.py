@@ -19,7 +19,7 @@ from fcdapf_mav.gcs.links.base import LinkConfig, Setpoint
 from fcdapf_mav.gcs.links.pymavlink_link import PymavlinkLink
 from fcdapf_mav.gcs.safety import Geofence, SetpointGuard
 from fcdapf_mav.logs import TlogWriter, read_tlog
-from fcdapf_mav.logs.context import CircleObstacle
+from fcdapf_mav.planner.obstacles import CircleObstacle, ObstacleSet
 
 from .conftest import PX4_OFFBOARD, Script
 
@@ -34,7 +34,8 @@ def _link(vehicle, tmp_path: Path | None = None, **kw) -> PymavlinkLink:
         **kw,
     )
     tlog = TlogWriter(tmp_path / "mav.tlog").open() if tmp_path else None
-    guard = SetpointGuard(Geofence(-50, 50, -50, 50), (CircleObstacle(20, 20, 3),), 1.0)
+    obstacles = ObstacleSet.of([CircleObstacle((20.0, 20.0), 3.0)])
+    guard = SetpointGuard(Geofence(-50, 50, -50, 50), 1.0, obstacles.signed_distance)
     return PymavlinkLink(cfg, ScaledClock(1.0), tlog, guard)
 
 
@@ -54,7 +55,7 @@ def test_full_sequence_and_tlog(scripted, tmp_path: Path):
         assert link.state().custom_mode == PX4_OFFBOARD
         assert link.set_setpoint(Setpoint(np.array([30.0, 0.0, -10.0]))) == ""
         assert "outside the geofence" in link.set_setpoint(Setpoint(np.array([80.0, 0, -10])))
-        assert "inside obstacle" in link.set_setpoint(Setpoint(np.array([21.0, 21.0, -10])))
+        assert "inside known obstacle" in link.set_setpoint(Setpoint(np.array([21.0, 21.0, -10])))
         n = link.setpoints_sent
         link.wait_heartbeat(0.1)
         link._wait("stream", lambda: link.setpoints_sent >= n + 10, 2.0)
