@@ -30,8 +30,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
+from fcdapf_mav.fileformat.problems import FormatError
+from fcdapf_mav.fileformat.yaml_reader import read_yaml
 from fcdapf_mav.relay.errors import RelayConfigError
 from fcdapf_mav.relay.faults import BOTH, DIRECTIONS, Faults, check_direction, rules_from
 from fcdapf_mav.relay.hostile import InjectSpec
@@ -94,18 +94,13 @@ class FaultPlan:
 
 
 def load_plan(path: str | Path) -> FaultPlan:
-    """Read and validate a plan file (YAML, of which JSON is a subset)."""
+    """Read (bounded: ``fileformat.yaml_reader``) and validate a plan file (YAML, of which JSON
+    is a subset)."""
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise RelayConfigError("plan", str(p), f"a readable file ({exc.strerror})") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise RelayConfigError(f"plan {p}", "<file>", f"valid YAML or JSON{where}") from None
+        data = read_yaml(p)
+    except FormatError as exc:
+        raise RelayConfigError(f"plan {p}: {exc.key_path}", exc.value, exc.expected) from None
     return plan_from_data(data if data is not None else {})
 
 

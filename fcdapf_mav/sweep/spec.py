@@ -50,8 +50,8 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-import yaml
-
+from fcdapf_mav.fileformat.problems import FormatError
+from fcdapf_mav.fileformat.yaml_reader import read_yaml
 from fcdapf_mav.sweep.errors import SweepSpecError
 
 MODELS = ("point_mass", "fleet_model")
@@ -196,14 +196,9 @@ def load_spec(path: str | Path) -> SweepSpec:
     """Read and validate a spec file; raises :class:`SweepSpecError`."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise SweepSpecError("<file>", str(path), f"a readable file ({exc.strerror})") from None
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        first = str(exc).splitlines()[0]
-        raise SweepSpecError("<document>", first, "valid YAML", str(path)) from None
+        doc = read_yaml(path)
+    except FormatError as exc:
+        raise SweepSpecError(exc.key_path, exc.value, exc.expected, str(path)) from None
     return spec_from_mapping(doc, source=str(path))
 
 

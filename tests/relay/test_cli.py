@@ -24,7 +24,7 @@ from .helpers import Frames, Peer, debug_values, parse
         (["--link", "10.1.2.3:14540:15540"], "expected a loopback address"),
         (["--link", "14540:15540", "--drop", "1.5"], "1.5 is not in [0, 1]"),
         (["--link", "14540:15540", "--seed", "x"], "'x' is not an integer"),
-        (["--link", "14540:15540", "--plan", "/nonexistent.yaml"], "a readable file"),
+        (["--link", "14540:15540", "--plan", "/nonexistent.yaml"], "an existing regular file"),
         (["--link", "14540:15540", "--link", "14540:15541"], "a name no other link has"),
         (["--link", "14540:15540", "--bogus"], "unrecognized arguments: --bogus"),
     ],

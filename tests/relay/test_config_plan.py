@@ -176,9 +176,9 @@ def test_plan_names_unknown_links_and_bad_files(tmp_path):
     plan = plan_from_data({"events": [{"at_s": 1, "link": "14599", "cut": True}]})
     with pytest.raises(RelayConfigError, match=r"plan\.events\[0\]\.link = '14599'"):
         RelayConfig(links=(parse_link("14540:15540"),), plan=plan)
-    with pytest.raises(RelayConfigError, match="a readable file"):
+    with pytest.raises(RelayConfigError, match="an existing regular file"):
         load_plan(tmp_path / "missing.yaml")
     bad = tmp_path / "bad.yaml"
     bad.write_text("links: [\n  - {\n")
-    with pytest.raises(RelayConfigError, match="valid YAML or JSON at line"):
+    with pytest.raises(RelayConfigError, match=r"bad\.yaml: line 2 = .*: expected valid YAML"):
         load_plan(bad)

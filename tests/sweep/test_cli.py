@@ -88,6 +88,22 @@ def test_bad_input_exits_2_with_one_line(
     assert "algorithms[1] = nope: expected one of" in err and err.count("\n") == 1
     assert main(["report", str(tmp_path / "missing")]) == 2
     assert "not a sweep folder" in capsys.readouterr().err
+    # the file itself: missing, not YAML, an alias bomb (the bounded reader of every format)
+    broken = tmp_path / "broken.yaml"
+    bomb = "a: &a [x, x, x, x, x, x, x, x, x, x]\n" + "".join(
+        f"{c}: &{c} [*{p}, *{p}, *{p}, *{p}, *{p}, *{p}, *{p}, *{p}, *{p}, *{p}]\n"
+        for p, c in zip("abcdefg", "bcdefgh", strict=True)
+    )
+    for text, expected in [
+        (None, "expected an existing regular file"),
+        ("name: [\n", "line 2 = expected the node content"),
+        (bomb, "values with aliases expanded"),
+    ]:
+        if text is not None:
+            broken.write_text(text)
+        assert main(["run", str(broken), "--out", str(tmp_path / "o")]) == 2
+        err = capsys.readouterr().err
+        assert expected in err and err.count("\n") == 1, err
     good = tmp_path / "good.yaml"
     good.write_text(yaml.safe_dump(tiny))
     assert main(["scenario", str(good), "0"]) == 0
