@@ -1,5 +1,6 @@
 """What the long-running command-line tools (``fcdapf-sitl``, ``fcdapf-relay``, ``fcdapf-sweep``)
-do alike around their work, written once so that they behave alike: argparse's exit code comes
+do alike around their work, written once so that they behave alike: numeric arguments are checked
+by the same argparse types (:func:`integer`, :func:`number`), argparse's exit code comes
 back as a return value (``main()`` is called in-process by tests and must not raise
 ``SystemExit``), logging follows ``--log-level``, and SIGINT / SIGTERM become a stop request whose
 handlers are put back when the run ends (a caller's own handlers survive a run); a service
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import signal
 import sys
 import threading
@@ -22,6 +24,57 @@ LOG_FORMAT = "%(asctime)s %(levelname)s %(message)s"
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 SignalHandler = Callable[[int, FrameType | None], None]
+
+
+def _range_text(low: float | None, high: float | None, low_open: bool) -> str:
+    if high is None:
+        return f"{'>' if low_open else '>='} {low:g}"
+    if low is None:
+        return f"<= {high:g}"
+    return f"in {'(' if low_open else '['}{low:g}, {high:g}]"
+
+
+def integer(
+    low: int | None = None, high: int | None = None, what: str = ""
+) -> Callable[[str], int]:
+    """An argparse type: an integer in ``[low, high]`` (a bound of ``None`` is open); ``what``
+    names the argument's meaning in the error (``'x' is not an integer (a port)``)."""
+    tail = f" ({what})" if what else ""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer{tail}") from None
+        if (low is not None and value < low) or (high is not None and value > high):
+            raise argparse.ArgumentTypeError(
+                f"{value} is not {_range_text(low, high, False)}{tail}"
+            )
+        return value
+
+    return parse
+
+
+def number(
+    low: float | None = None, high: float | None = None, what: str = "", *, low_open: bool = False
+) -> Callable[[str], float]:
+    """An argparse type: a finite number in ``[low, high]`` (``(low, high]`` if ``low_open``; a
+    bound of ``None`` is open); ``what`` as in :func:`integer`."""
+    tail = f" ({what})" if what else ""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number{tail}") from None
+        below = low is not None and (value <= low if low_open else value < low)
+        if not math.isfinite(value) or below or (high is not None and value > high):
+            raise argparse.ArgumentTypeError(
+                f"{value:g} is not {_range_text(low, high, low_open)}{tail}"
+            )
+        return value
+
+    return parse
 
 
 class Service(Protocol):

@@ -18,43 +18,13 @@ import threading
 from collections.abc import Sequence
 from typing import Any
 
-from fcdapf_mav.cli_common import parse_command_line, serve
+from fcdapf_mav.cli_common import integer, number, parse_command_line, serve
 from fcdapf_mav.emulator.config import EmulatorConfig, parse_home
 from fcdapf_mav.emulator.emulator import Emulator
 from fcdapf_mav.emulator.errors import EmulatorConfigError, EmulatorError
 from fcdapf_mav.signing_keys import SigningKeyError, load_key
 
 log = logging.getLogger("fcdapf_mav.emulator.cli")
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value} is not >= 1")
-    return value
-
-
-def _port(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a port number") from None
-    if not 0 <= value <= 65535:
-        raise argparse.ArgumentTypeError(f"{value} is not a port in 0..65535")
-    return value
-
-
-def _speedup(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"{value} is not > 0")
-    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -64,13 +34,15 @@ def build_parser() -> argparse.ArgumentParser:
         description="Emulate N quadrotors behind PX4- or ArduPilot-like MAVLink 2 links "
         "(loopback only).",
     )
-    p.add_argument("--vehicles", type=_positive_int, help="number of vehicles (default 1)")
+    p.add_argument("--vehicles", type=integer(1), help="number of vehicles (default 1)")
     p.add_argument("--autopilot", choices=("px4", "ardupilot"), help="flavour (default px4)")
-    p.add_argument("--speedup", type=_speedup, help="vehicle time / wall time (default 1)")
+    p.add_argument(
+        "--speedup", type=number(0.0, low_open=True), help="vehicle time / wall time (default 1)"
+    )
     p.add_argument("--home", help="LAT,LON,ALT of vehicle 0 (deg, deg, m AMSL)")
     p.add_argument(
         "--base-port",
-        type=_port,
+        type=integer(0, 65535, "a port"),
         help="PX4: first UDP port vehicles send to (14540); ArduPilot: first TCP port (5760)",
     )
     p.add_argument("--config", help="YAML or JSON file of EmulatorConfig fields")

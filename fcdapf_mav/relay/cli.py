@@ -15,14 +15,13 @@ from __future__ import annotations
 
 import argparse
 import logging
-import math
 import sys
 import threading
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import replace
 from typing import NoReturn
 
-from fcdapf_mav.cli_common import parse_command_line, serve
+from fcdapf_mav.cli_common import integer, number, parse_command_line, serve
 from fcdapf_mav.relay.config import LINK_FORM, RelayConfig, parse_link
 from fcdapf_mav.relay.counters import format_counters
 from fcdapf_mav.relay.errors import RelayConfigError, RelayError
@@ -39,28 +38,6 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{PROG}: error: {message} (see {PROG} --help)\n")
-
-
-def _number(low: float, high: float, what: str) -> Callable[[str], float]:
-    """An argparse type: a finite number in [low, high]."""
-
-    def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a number ({what})") from None
-        if not math.isfinite(value) or not low <= value <= high:
-            raise argparse.ArgumentTypeError(f"{value:g} is not in [{low:g}, {high:g}] ({what})")
-        return value
-
-    return parse
-
-
-def _int(text: str) -> int:
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -80,17 +57,17 @@ def build_parser() -> argparse.ArgumentParser:
         "forwards to GCS (where the ground station listens)",
     )
     p.add_argument("--plan", help="fault plan, YAML or JSON (docs/relay.md)")
-    p.add_argument("--seed", type=_int, help="random seed (default: the plan's, else 0)")
+    p.add_argument("--seed", type=integer(), help="random seed (default: the plan's, else 0)")
     p.add_argument("--events", help="write the JSONL event log here")
     p.add_argument(
-        "--drop", type=_number(0, 1, "a probability"), help="drop probability, every link, each way"
+        "--drop", type=number(0, 1, "a probability"), help="drop probability, every link, each way"
     )
     p.add_argument(
-        "--delay-ms", type=_number(0, 60000, "ms"), help="extra latency, every link, each way"
+        "--delay-ms", type=number(0, 60000, "ms"), help="extra latency, every link, each way"
     )
-    p.add_argument("--jitter-ms", type=_number(0, 60000, "ms"), help="± jitter around --delay-ms")
+    p.add_argument("--jitter-ms", type=number(0, 60000, "ms"), help="± jitter around --delay-ms")
     p.add_argument(
-        "--duration", type=_number(0, 1e7, "seconds"), help="stop after this many wall seconds"
+        "--duration", type=number(0, 1e7, "seconds"), help="stop after this many wall seconds"
     )
     p.add_argument("--log-level", default="WARNING", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
     return p
