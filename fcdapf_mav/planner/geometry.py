@@ -2,12 +2,16 @@
 
 Points are arrays of shape ``(..., 2)`` holding ``(north_m, east_m)``. Signed distances are negative
 inside a shape, zero on its boundary, positive outside; every function broadcasts over the leading
-point dimensions and over the shapes, without Python loops over points.
+point dimensions and over the shapes. The distances are computed by the compiled loops of
+``kernels.py`` (a planner tick asks them of a handful of points, where NumPy's call overhead
+would dominate).
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from fcdapf_mav.planner import kernels
 
 
 def clamp(x: np.ndarray | float, lo: np.ndarray | float, hi: np.ndarray | float) -> np.ndarray:
@@ -41,32 +45,36 @@ def cross2(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
 
 
+def _flat_points(points_ne_m: np.ndarray) -> np.ndarray:
+    """Points ``(..., 2)`` as one contiguous ``(P, 2)`` float array for the kernels."""
+    return np.ascontiguousarray(points_ne_m, dtype=np.float64).reshape(-1, 2)
+
+
 def circle_signed_distance(
     points_ne_m: np.ndarray, centres_ne_m: np.ndarray, radii_m: np.ndarray
 ) -> np.ndarray:
     """Signed distance from points ``(..., 2)`` to circles ``(M, 2)``, ``(M,)`` -> ``(..., M)``
-    (m)."""
-    diff = points_ne_m[..., None, :] - centres_ne_m
-    return np.sqrt(np.einsum("...i,...i->...", diff, diff)) - radii_m
+    (m): ``|p - c| - r``."""
+    points_ne_m = np.asarray(points_ne_m)
+    centres = np.ascontiguousarray(centres_ne_m, dtype=np.float64).reshape(-1, 2)
+    radii = np.ascontiguousarray(radii_m, dtype=np.float64).reshape(-1)
+    out = kernels.circle_signed_distance(_flat_points(points_ne_m), centres, radii)
+    return out.reshape(*points_ne_m.shape[:-1], centres.shape[0])
 
 
 def segment_distance(points_ne_m: np.ndarray, a_ne_m: np.ndarray, b_ne_m: np.ndarray) -> np.ndarray:
-    """Distance from points ``(..., 2)`` to segments ``a -> b`` of shape ``(S..., 2)``.
+    """Distance from points ``(..., 2)`` to segments ``a -> b`` of shape ``(S..., 2)`` (``a`` and
+    ``b`` of the same shape).
 
-    Returns ``(..., S...)``: the point dimensions first, then the segment dimensions. Zero-length
+    Returns ``(..., S...)``: the point dimensions first, then the segment dimensions. The closest
+    point is ``a + t (b - a)`` with ``t = clamp((p - a).(b - a) / |b - a|^2, 0, 1)``; zero-length
     segments give the distance to the point ``a``.
     """
-    ab = b_ne_m - a_ne_m
-    denom = np.einsum("...i,...i->...", ab, ab)
-    safe = np.where(denom > 0.0, denom, 1.0)
-    extra = a_ne_m.ndim - 1
-    p = points_ne_m.reshape(points_ne_m.shape[:-1] + (1,) * extra + (2,))
-    ap = p - a_ne_m
-    t = clamp(np.einsum("...i,...i->...", ap, ab) / safe, 0.0, 1.0)
-    t = np.where(denom > 0.0, t, 0.0)
-    closest = a_ne_m + t[..., None] * ab
-    d = p - closest
-    return np.sqrt(np.einsum("...i,...i->...", d, d))
+    points_ne_m = np.asarray(points_ne_m)
+    a = np.asarray(a_ne_m, dtype=np.float64)
+    b = np.broadcast_to(np.asarray(b_ne_m, dtype=np.float64), a.shape)
+    out = kernels.segment_distance(_flat_points(points_ne_m), _flat_points(a), _flat_points(b))
+    return out.reshape(*points_ne_m.shape[:-1], *a.shape[:-1])
 
 
 def polygon_signed_area(vertices_ne_m: np.ndarray) -> float:
@@ -109,15 +117,15 @@ def convex_polygons_signed_distance(
     (:func:`orient_positive`). ``edge_ends_ne_m`` is :func:`polygon_edge_ends` of the polygons,
     for callers that ask many times about the same ones.
     """
-    a = vertices_ne_m
-    b = polygon_edge_ends(vertices_ne_m, valid) if edge_ends_ne_m is None else edge_ends_ne_m
-    d = segment_distance(points_ne_m, a, b)  # (..., P, V)
-    d = np.where(valid, d, np.inf)
-    dmin = d.min(axis=-1)
-    p = points_ne_m.reshape((*points_ne_m.shape[:-1], 1, 1, 2))
-    side = cross2(b - a, p - a)  # (..., P, V): >= 0 on the interior side of the edge
-    inside = np.all(np.where(valid, side >= 0.0, True), axis=-1)
-    return np.where(inside, -dmin, dmin)
+    points_ne_m = np.asarray(points_ne_m)
+    ends = polygon_edge_ends(vertices_ne_m, valid) if edge_ends_ne_m is None else edge_ends_ne_m
+    out = kernels.convex_polygons_signed_distance(
+        _flat_points(points_ne_m),
+        np.ascontiguousarray(vertices_ne_m, dtype=np.float64),
+        np.ascontiguousarray(valid, dtype=np.bool_),
+        np.ascontiguousarray(ends, dtype=np.float64),
+    )
+    return out.reshape(*points_ne_m.shape[:-1], vertices_ne_m.shape[0])
 
 
 def polygon_edge_ends(vertices_ne_m: np.ndarray, valid: np.ndarray) -> np.ndarray:

@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from fcdapf_mav.planner import kernels
 from fcdapf_mav.planner.errors import PlannerInputError
 from fcdapf_mav.planner.geometry import clamp
 from fcdapf_mav.planner.obstacles import MovingObstacleSet, ObstacleSet
@@ -271,10 +272,11 @@ class KnownMaps:
 
         Off-map cells count as occupied.
         """
-        inb = self.grid.in_bounds(cells)
-        ci = clamp(cells[..., 0], 0, self.grid.n_north - 1)
-        cj = clamp(cells[..., 1], 0, self.grid.n_east - 1)
-        return self.stack[self.set_id[:, None], ci, cj] | ~inb
+        cells = np.asarray(cells)
+        rows = np.repeat(np.arange(cells.shape[0], dtype=np.intp), cells.shape[1])
+        flat = np.ascontiguousarray(cells, dtype=np.intp).reshape(-1, 2)
+        out = kernels.known_occupied(flat, rows, self.stack, self.set_id)
+        return out.reshape(cells.shape[:-1])
 
     def occupancy(self, i: int) -> np.ndarray:
         """Known occupancy ``(n_north, n_east)`` of vehicle ``i`` (do not modify)."""

@@ -19,21 +19,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from fcdapf_mav.planner import kernels
 from fcdapf_mav.planner.errors import NoSafeSetpointError
 from fcdapf_mav.planner.geometry import clamp
 from fcdapf_mav.planner.grid import GridMap, KnownMaps
 
 _EDGE_MARGIN_CELLS = 1e-3
-
-
-def _moving_clear(
-    points: np.ndarray, moving_ne_m: np.ndarray, radii_infl_m: np.ndarray, visible: np.ndarray
-) -> np.ndarray:
-    """Signed clearance ``(N,)`` of points ``(N, 2)`` from the visible inflated moving discs (m)."""
-    if moving_ne_m.shape[0] == 0:
-        return np.full(points.shape[0], np.inf)
-    d = np.linalg.norm(points[:, None, :] - moving_ne_m[None], axis=-1) - radii_infl_m
-    return np.where(visible, d, np.inf).min(axis=1)
 
 
 def is_safe(
@@ -46,10 +37,16 @@ def is_safe(
 ) -> np.ndarray:
     """``(N,)`` bool: point ``i`` is on the map, in a cell vehicle ``i`` knows free, off moving
     discs."""
-    cells = grid.cell_of(points)
-    on_map = grid.in_bounds(cells)
-    free = ~known.occupied(cells[:, None, :])[:, 0]
-    return on_map & free & (_moving_clear(points, moving_ne_m, radii_infl_m, visible) >= 0.0)
+    return kernels.safe_points(
+        np.ascontiguousarray(points, dtype=np.float64),
+        grid.origin,
+        float(grid.cell_m),
+        known.stack,
+        known.set_id,
+        np.ascontiguousarray(moving_ne_m, dtype=np.float64).reshape(-1, 2),
+        np.ascontiguousarray(radii_infl_m, dtype=np.float64).reshape(-1),
+        np.ascontiguousarray(visible, dtype=np.bool_).reshape(points.shape[0], -1),
+    )
 
 
 def enforce_safe_setpoints(

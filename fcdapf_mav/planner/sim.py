@@ -27,6 +27,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from fcdapf_mav.formation_detector import FormationDetector
+from fcdapf_mav.planner import kernels
 from fcdapf_mav.planner.errors import PlannerInputError
 from fcdapf_mav.planner.fuzzy import FuzzySurface
 from fcdapf_mav.planner.scenario import Scenario
@@ -96,14 +97,16 @@ class PointMassModel:
     ) -> tuple[np.ndarray, np.ndarray]:
         """One step; yaw is ignored by a point mass. Returns copies of position and velocity."""
         p = self.params
-        v_cmd = vel_ff_ned_m_s + p.kp_pos_1_s * (setpoint_ned_m - self.pos)
-        speed = np.linalg.norm(v_cmd, axis=1, keepdims=True)
-        v_cmd = v_cmd * np.minimum(1.0, p.max_speed_m_s / np.maximum(speed, 1e-12))
-        dv = v_cmd - self.vel
-        dv_norm = np.linalg.norm(dv, axis=1, keepdims=True)
-        dv = dv * np.minimum(1.0, p.max_accel_m_s2 * dt_s / np.maximum(dv_norm, 1e-12))
-        self.vel = self.vel + dv
-        self.pos = self.pos + self.vel * dt_s
+        kernels.point_mass_step(
+            self.pos,
+            self.vel,
+            np.ascontiguousarray(setpoint_ned_m, dtype=np.float64),
+            np.ascontiguousarray(vel_ff_ned_m_s, dtype=np.float64),
+            p.kp_pos_1_s,
+            p.max_speed_m_s,
+            p.max_accel_m_s2,
+            dt_s,
+        )
         return self.pos.copy(), self.vel.copy()
 
     @property

@@ -1,0 +1,171 @@
+"""Compiled (numba) forms of the planner's per-tick geometry on small arrays.
+
+A planner tick asks a dozen geometric questions of a few points (N vehicles, their 3 x 3
+windows) against a few shapes; in NumPy each question costs tens of microseconds of call
+overhead for nanoseconds of arithmetic, which is what bounds a sweep of thousands of runs. These
+kernels answer them in one compiled call each. They are the same formulas as their NumPy
+callers in ``geometry.py``, ``grid.py`` and ``safety.py`` (same operations in the same order,
+no fast-math), so a flight is bit for bit the same with either; the callers keep the
+broadcasting and the shapes, the kernels see flat ``(P, 2)`` point lists.
+
+Everything here is ``cache=True`` and calls nothing outside this file, so numba's on-disk cache,
+which watches only this file, is never stale.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def circle_signed_distance(
+    points: np.ndarray, centres: np.ndarray, radii: np.ndarray
+) -> np.ndarray:
+    """``(P, M)``: signed distance from points ``(P, 2)`` to circles ``(M, 2)``, ``(M,)``."""
+    n_p, n_m = points.shape[0], centres.shape[0]
+    out = np.empty((n_p, n_m))
+    for i in range(n_p):
+        for j in range(n_m):
+            dn = points[i, 0] - centres[j, 0]
+            de = points[i, 1] - centres[j, 1]
+            out[i, j] = math.sqrt(dn * dn + de * de) - radii[j]
+    return out
+
+
+@njit(cache=True, inline="always")
+def _segment_distance(pn: float, pe: float, an: float, ae: float, bn: float, be: float) -> float:
+    abn, abe = bn - an, be - ae
+    denom = abn * abn + abe * abe
+    apn, ape = pn - an, pe - ae
+    if denom > 0.0:
+        t = min(max((apn * abn + ape * abe) / denom, 0.0), 1.0)
+    else:
+        t = 0.0
+    dn = pn - (an + t * abn)
+    de = pe - (ae + t * abe)
+    return math.sqrt(dn * dn + de * de)
+
+
+@njit(cache=True)
+def segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``(P, S)``: distance from points ``(P, 2)`` to segments ``a -> b`` ``(S, 2)``."""
+    n_p, n_s = points.shape[0], a.shape[0]
+    out = np.empty((n_p, n_s))
+    for i in range(n_p):
+        for j in range(n_s):
+            out[i, j] = _segment_distance(
+                points[i, 0], points[i, 1], a[j, 0], a[j, 1], b[j, 0], b[j, 1]
+            )
+    return out
+
+
+@njit(cache=True)
+def convex_polygons_signed_distance(
+    points: np.ndarray, vertices: np.ndarray, valid: np.ndarray, ends: np.ndarray
+) -> np.ndarray:
+    """``(P, Q)``: signed distance from points ``(P, 2)`` to padded convex polygons ``(Q, V, 2)``
+    (``valid (Q, V)`` marks real edges, ``ends`` their end vertices; see ``geometry.py``)."""
+    n_p, n_q, n_v = points.shape[0], vertices.shape[0], vertices.shape[1]
+    out = np.empty((n_p, n_q))
+    for i in range(n_p):
+        pn, pe = points[i, 0], points[i, 1]
+        for q in range(n_q):
+            dmin = np.inf
+            inside = True
+            for k in range(n_v):
+                if not valid[q, k]:
+                    continue
+                an, ae = vertices[q, k, 0], vertices[q, k, 1]
+                bn, be = ends[q, k, 0], ends[q, k, 1]
+                d = _segment_distance(pn, pe, an, ae, bn, be)
+                if d < dmin:
+                    dmin = d
+                side = (bn - an) * (pe - ae) - (be - ae) * (pn - an)
+                if not side >= 0.0:
+                    inside = False
+            out[i, q] = -dmin if inside else dmin
+    return out
+
+
+@njit(cache=True)
+def known_occupied(
+    cells: np.ndarray, rows: np.ndarray, stack: np.ndarray, set_id: np.ndarray
+) -> np.ndarray:
+    """``(P,)`` bool: cell ``cells[p]`` (``(P, 2)`` indices) is occupied in the known map of
+    vehicle ``rows[p]`` (layer ``set_id[row]`` of ``stack (L, n_north, n_east)``); off-map
+    cells are occupied."""
+    n_north, n_east = stack.shape[1], stack.shape[2]
+    out = np.empty(cells.shape[0], dtype=np.bool_)
+    for p in range(cells.shape[0]):
+        ci, cj = cells[p, 0], cells[p, 1]
+        if ci < 0 or ci >= n_north or cj < 0 or cj >= n_east:
+            out[p] = True
+        else:
+            out[p] = stack[set_id[rows[p]], ci, cj]
+    return out
+
+
+@njit(cache=True)
+def safe_points(
+    points: np.ndarray,
+    origin: np.ndarray,
+    cell_m: float,
+    stack: np.ndarray,
+    set_id: np.ndarray,
+    moving: np.ndarray,
+    radii_infl: np.ndarray,
+    visible: np.ndarray,
+) -> np.ndarray:
+    """``(N,)`` bool: point ``i`` (``(N, 2)``) is on the map, in a cell vehicle ``i`` knows
+    free, and outside every visible inflated moving disc (``safety.is_safe``)."""
+    n_north, n_east = stack.shape[1], stack.shape[2]
+    out = np.empty(points.shape[0], dtype=np.bool_)
+    for i in range(points.shape[0]):
+        ci = math.floor((points[i, 0] - origin[0]) / cell_m)
+        cj = math.floor((points[i, 1] - origin[1]) / cell_m)
+        ok = 0 <= ci < n_north and 0 <= cj < n_east and not stack[set_id[i], ci, cj]
+        if ok:
+            for j in range(moving.shape[0]):
+                if not visible[i, j]:
+                    continue
+                dn = points[i, 0] - moving[j, 0]
+                de = points[i, 1] - moving[j, 1]
+                if not math.sqrt(dn * dn + de * de) - radii_infl[j] >= 0.0:
+                    ok = False
+                    break
+        out[i] = ok
+    return out
+
+
+@njit(cache=True)
+def point_mass_step(
+    pos: np.ndarray,
+    vel: np.ndarray,
+    setpoint: np.ndarray,
+    vel_ff: np.ndarray,
+    kp: float,
+    max_speed: float,
+    max_accel: float,
+    dt: float,
+) -> None:
+    """One step of ``sim.PointMassModel`` on ``(N, 3)`` positions and velocities, in place."""
+    for i in range(pos.shape[0]):
+        c0 = vel_ff[i, 0] + kp * (setpoint[i, 0] - pos[i, 0])
+        c1 = vel_ff[i, 1] + kp * (setpoint[i, 1] - pos[i, 1])
+        c2 = vel_ff[i, 2] + kp * (setpoint[i, 2] - pos[i, 2])
+        speed = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+        f = min(1.0, max_speed / max(speed, 1e-12))
+        d0 = c0 * f - vel[i, 0]
+        d1 = c1 * f - vel[i, 1]
+        d2 = c2 * f - vel[i, 2]
+        dv = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        g = min(1.0, max_accel * dt / max(dv, 1e-12))
+        vel[i, 0] += d0 * g
+        vel[i, 1] += d1 * g
+        vel[i, 2] += d2 * g
+        pos[i, 0] += vel[i, 0] * dt
+        pos[i, 1] += vel[i, 1] * dt
+        pos[i, 2] += vel[i, 2] * dt

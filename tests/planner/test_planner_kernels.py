@@ -1,0 +1,95 @@
+"""The compiled geometry kernels against the NumPy formulas they replace, bit for bit: a flight
+must not depend on which of the two computed it (kernels.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fcdapf_mav.planner import kernels
+from fcdapf_mav.planner.geometry import orient_positive, polygon_edge_ends
+
+RNG = np.random.default_rng(7)
+
+
+def np_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    ab = b - a
+    denom = np.einsum("...i,...i->...", ab, ab)
+    safe = np.where(denom > 0.0, denom, 1.0)
+    ap = p[:, None, :] - a[None]
+    t = np.minimum(np.maximum(np.einsum("...i,...i->...", ap, ab) / safe, 0.0), 1.0)
+    t = np.where(denom > 0.0, t, 0.0)
+    d = p[:, None, :] - (a + t[..., None] * ab)
+    return np.sqrt(np.einsum("...i,...i->...", d, d))
+
+
+def test_circles_and_segments_match_numpy_exactly():
+    p = RNG.uniform(-50, 50, (200, 2))
+    c = RNG.uniform(-50, 50, (7, 2))
+    r = RNG.uniform(0.5, 9, 7)
+    diff = p[:, None, :] - c
+    want = np.sqrt(np.einsum("...i,...i->...", diff, diff)) - r
+    np.testing.assert_array_equal(kernels.circle_signed_distance(p, c, r), want)
+    a = RNG.uniform(-50, 50, (9, 2))
+    b = a + RNG.uniform(-10, 10, (9, 2))
+    b[3] = a[3]  # a zero-length segment
+    np.testing.assert_array_equal(kernels.segment_distance(p, a, b), np_segment_distance(p, a, b))
+
+
+def test_polygons_match_numpy_exactly_and_sign_inside():
+    square = orient_positive(np.array([[0.0, 0.0], [0.0, 10.0], [10.0, 10.0], [10.0, 0.0]]))
+    tri = orient_positive(np.array([[20.0, 20.0], [30.0, 20.0], [20.0, 35.0]]))
+    verts = np.zeros((2, 4, 2))
+    valid = np.zeros((2, 4), dtype=bool)
+    verts[0], valid[0] = square, True
+    verts[1, :3], verts[1, 3], valid[1, :3] = tri, tri[-1], True
+    ends = polygon_edge_ends(verts, valid)
+    p = np.vstack([RNG.uniform(-10, 40, (300, 2)), [[5.0, 5.0], [22.0, 22.0]]])
+    got = kernels.convex_polygons_signed_distance(p, verts, valid, ends)
+    segs = np_segment_distance(p, verts.reshape(-1, 2), ends.reshape(-1, 2)).reshape(-1, 2, 4)
+    dmin = np.where(valid, segs, np.inf).min(axis=-1)
+    e, w = ends - verts, p[:, None, None, :] - verts
+    side = e[..., 0] * w[..., 1] - e[..., 1] * w[..., 0]
+    inside = np.all(np.where(valid, side >= 0.0, True), axis=-1)
+    np.testing.assert_array_equal(got, np.where(inside, -dmin, dmin))
+    assert got[-2, 0] == pytest.approx(-5.0) and got[-1, 1] < 0.0
+
+
+def test_point_mass_step_matches_the_numpy_model_exactly():
+    n, kp, vmax, amax, dt = 6, 1.5, 5.0, 2.0, 0.02
+    pos, vel = RNG.uniform(-20, 20, (n, 3)), RNG.uniform(-6, 6, (n, 3))
+    sp, ff = RNG.uniform(-20, 20, (n, 3)), RNG.uniform(-3, 3, (n, 3))
+    v_cmd = ff + kp * (sp - pos)
+    v_cmd = v_cmd * np.minimum(
+        1.0, vmax / np.maximum(np.linalg.norm(v_cmd, axis=1, keepdims=True), 1e-12)
+    )
+    dv = v_cmd - vel
+    dv = dv * np.minimum(
+        1.0, amax * dt / np.maximum(np.linalg.norm(dv, axis=1, keepdims=True), 1e-12)
+    )
+    want_vel = vel + dv
+    want_pos = pos + want_vel * dt
+    kernels.point_mass_step(pos, vel, sp, ff, kp, vmax, amax, dt)
+    np.testing.assert_array_equal(vel, want_vel)
+    np.testing.assert_array_equal(pos, want_pos)
+
+
+def test_occupancy_and_safety_checks():
+    stack = np.zeros((2, 5, 6), dtype=bool)
+    stack[1, 2, 3] = True
+    set_id = np.array([0, 1], dtype=np.intp)
+    cells = np.array([[2, 3], [2, 3], [-1, 0], [4, 6]], dtype=np.intp)
+    rows = np.array([0, 1, 0, 1], dtype=np.intp)
+    assert kernels.known_occupied(cells, rows, stack, set_id).tolist() == [False, True, True, True]
+    pts = np.array([[2.5, 3.5], [2.5, 3.5]])
+    none = np.zeros((0, 2))
+    ok = kernels.safe_points(
+        pts, np.zeros(2), 1.0, stack, set_id, none, np.zeros(0), np.zeros((2, 0), bool)
+    )
+    assert ok.tolist() == [True, False]
+    disc = np.array([[2.0, 3.0]])
+    seen = np.array([[True], [False]])
+    ok = kernels.safe_points(
+        pts, np.zeros(2), 1.0, stack, np.array([0, 0]), disc, np.array([1.0]), seen
+    )
+    assert ok.tolist() == [False, True]
