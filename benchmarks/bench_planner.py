@@ -29,7 +29,7 @@ import numpy as np
 from pages import argv, command_line, machine_facts, page_head, write_page
 
 from fcdapf_mav.planner.algorithms import PlannerParams, make_planner
-from fcdapf_mav.planner.algorithms.base import KDTREE_MIN_VEHICLES
+from fcdapf_mav.planner.algorithms.window import KDTREE_MIN_VEHICLES
 from fcdapf_mav.planner.fuzzy import ExactFuzzy, build_control_system, default_surface
 from fcdapf_mav.planner.grid import GridMap, World
 from fcdapf_mav.planner.obstacles import CircleObstacle, ObstacleSet, PolygonObstacle

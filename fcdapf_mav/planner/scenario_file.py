@@ -49,7 +49,7 @@ from fcdapf_mav.fileformat.limits import (
     MAX_WAYPOINTS,
 )
 from fcdapf_mav.formation_detector import FormationCriterion
-from fcdapf_mav.planner.algorithms.base import PlannerParams
+from fcdapf_mav.planner.algorithms.contract import PlannerParams
 from fcdapf_mav.planner.potential import PotentialParams
 
 MapSide = Annotated[int, Strict(), Field(ge=2, le=MAX_MAP_CELLS)]

@@ -12,7 +12,7 @@ from fcdapf_mav.planner.algorithms import (
     available_algorithms,
     make_planner,
 )
-from fcdapf_mav.planner.algorithms.base import neighbours
+from fcdapf_mav.planner.algorithms.window import neighbours
 from fcdapf_mav.planner.errors import PlannerInputError, UnknownAlgorithmError
 from fcdapf_mav.planner.geodesic import geodesic_distance
 from fcdapf_mav.planner.grid import GridMap, World

@@ -13,12 +13,11 @@ from fcdapf_mav.planner.algorithms import (  # noqa: F401  (registration)
     fcdapf,
     fcdapf_geo,
 )
-from fcdapf_mav.planner.algorithms.base import (
-    GridPotentialPlanner,
+from fcdapf_mav.planner.algorithms.base import GridPotentialPlanner
+from fcdapf_mav.planner.algorithms.contract import (
     PlannerParams,
     PlanningAlgorithm,
     PlanOutput,
-    TickContext,
     VehicleStatus,
 )
 from fcdapf_mav.planner.algorithms.registry import (

@@ -1,8 +1,7 @@
-"""The planner contract and the pipeline shared by the grid algorithms.
+"""The pipeline shared by the grid algorithms, behind the planner contract (``contract.py``).
 
-Contract (:class:`PlanningAlgorithm`): ``tick(t_s, pos_ne_m (N, 2), vel_ne_m_s (N, 2),
-moving_ne_m (Mm, 2) | None) -> PlanOutput``. The caller owns time; the planner keeps only the small
-per-vehicle state of its method (commanded heading, progress tracker, escape mode).
+Beside it: the contract and the shared parameters (``contract.py``), one tick's window geometry
+and :class:`TickContext` (``window.py``), the potential terms a method composes (``terms.py``).
 
 Pipeline of one tick (vectorised over vehicles; cost independent of the map size):
 
@@ -37,13 +36,18 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from dataclasses import dataclass, field
-from enum import IntEnum
-from typing import ClassVar, Protocol, runtime_checkable
+from typing import ClassVar
 
 import numpy as np
-from scipy.spatial import cKDTree
 
+from fcdapf_mav.planner.algorithms.contract import PlannerParams, PlanOutput, VehicleStatus
+from fcdapf_mav.planner.algorithms.terms import PotentialTerms
+from fcdapf_mav.planner.algorithms.window import (
+    CENTRE,
+    WINDOW_OFFSETS,
+    TickContext,
+    neighbours,
+)
 from fcdapf_mav.planner.errors import PlannerInputError
 from fcdapf_mav.planner.fuzzy import FuzzySurface, default_surface
 from fcdapf_mav.planner.geometry import (
@@ -54,230 +58,15 @@ from fcdapf_mav.planner.geometry import (
     wrap_angle,
 )
 from fcdapf_mav.planner.grid import KnownMaps, World
-from fcdapf_mav.planner.potential import PotentialParams, attraction, repulsion
 from fcdapf_mav.planner.safety import enforce_safe_setpoints, is_safe
 
-# The 3 x 3 window: index k = 0..7 is the neighbour at bearing k * 45 deg (N, NE, E, SE, S, SW, W,
-# NW), index 8 is the vehicle's own cell. Offsets are (d_north, d_east) in cells.
-WINDOW_OFFSETS = np.array(
-    [[1, 0], [1, 1], [0, 1], [-1, 1], [-1, 0], [-1, -1], [0, -1], [1, -1], [0, 0]], dtype=np.intp
-)
-CENTRE = 8
 _PROBE_M = 0.5
 """Length of the probe step that decides whether a move approaches an obstacle (m)."""
 _TIE_M = 1e-6
 """A neighbour must be lower than the vehicle's own cell by this much attraction (m) to be taken."""
-KDTREE_MIN_VEHICLES = 65
-"""From this fleet size on, neighbours are found with a k-d tree instead of a distance matrix."""
 
 
-class VehicleStatus(IntEnum):
-    """What the planner is doing with one vehicle this tick."""
-
-    EN_ROUTE = 0
-    """Descending the potential map toward the goal."""
-    AT_GOAL = 1
-    """Within the capture radius: the setpoint is the goal itself."""
-    LOCAL_MINIMUM = 2
-    """No neighbouring cell is lower than the vehicle's own: holding at the cell centre."""
-    ESCAPING = 3
-    """FCDAPF escape from a local minimum is active (wall following, ``fcdapf.py``)."""
-
-
-@dataclass(frozen=True)
-class PlannerParams:
-    """Parameters shared by the grid algorithms (units in every name or field doc)."""
-
-    potential: PotentialParams = field(default_factory=PotentialParams)
-    cruise_speed_m_s: float = 5.0
-    """Speed commanded when the fuzzy speed fraction is 1 (m/s)."""
-    planner_period_s: float = 0.1
-    """Nominal time between ticks (s); the setpoint is one period of flight ahead."""
-    capture_radius_m: float = 1.5
-    """Within this distance of its goal a vehicle is sent to the goal directly (m)."""
-    min_separation_m: float = 2.0
-    """Desired minimum distance between vehicle centres (m): clearance reference of the fuzzy input
-    and radius around other vehicles treated as a wall while escaping."""
-    max_neighbours: int = 8
-    """Each vehicle is repelled by at most this many nearest other vehicles (bounds the cost)."""
-    neighbour_radius_m: float = math.inf
-    """Vehicles farther than this do not repel (m); ``inf`` = the paper's sum over all."""
-    moving_capture_margin_m: float = 3.0
-    """A goal closer than this to a visible inflated moving obstacle is not captured (m)."""
-    brake_accel_m_s2: float = 1.5
-    """Deceleration the planner assumes (m/s^2), half the vehicles' 3 m/s^2 to absorb tracking lag:
-    the speed is capped at ``sqrt(2 a d)`` with ``d`` the smaller of the distance to goal and the
-    clearance minus one period of flight at the current speed, so the vehicle can stop in time."""
-    yaw_hold_speed_m_s: float = 0.5
-    """Below this commanded speed the yaw setpoint is held (m/s)."""
-    no_progress_window_s: float = 4.0
-    """FCDAPF: no progress if the distance to goal has not dropped by ``no_progress_min_m`` in this
-    long (s)."""
-    no_progress_min_m: float = 0.5
-    """FCDAPF: minimum improvement that counts as progress (m)."""
-    wall_leave_margin_m: float = 2.0
-    """FCDAPF: wall following ends once the vehicle is this much closer to its goal than it has ever
-    been before the escape started (m)."""
-    escape_speed_m_s: float = 1.5
-    """FCDAPF: speed limit while following a wall, low enough never to skip a cell (m/s)."""
-    wall_max_duration_s: float = 90.0
-    """FCDAPF: after this long following one wall, the escape switches hand (s)."""
-
-    def __post_init__(self) -> None:
-        positive = (
-            "cruise_speed_m_s",
-            "planner_period_s",
-            "capture_radius_m",
-            "no_progress_window_s",
-            "wall_max_duration_s",
-            "brake_accel_m_s2",
-            "escape_speed_m_s",
-        )
-        for name in positive:
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise PlannerInputError(f"PlannerParams.{name}", value, "a finite number > 0")
-        for name in (
-            "min_separation_m",
-            "moving_capture_margin_m",
-            "yaw_hold_speed_m_s",
-            "no_progress_min_m",
-            "wall_leave_margin_m",
-        ):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise PlannerInputError(f"PlannerParams.{name}", value, "a finite number >= 0")
-        if not (isinstance(self.max_neighbours, int) and self.max_neighbours >= 0):
-            raise PlannerInputError(
-                "PlannerParams.max_neighbours", self.max_neighbours, "an int >= 0"
-            )
-        if not (self.neighbour_radius_m > 0.0):
-            raise PlannerInputError(
-                "PlannerParams.neighbour_radius_m", self.neighbour_radius_m, "> 0 (inf allowed)"
-            )
-
-
-@dataclass(frozen=True, eq=False)
-class PlanOutput:
-    """One tick's commands for N vehicles (local NED)."""
-
-    t_s: float
-    """Time of the tick (s, the caller's clock)."""
-    setpoint_ned_m: np.ndarray
-    """(N, 3) next position setpoint (m); down = -altitude."""
-    vel_ff_ned_m_s: np.ndarray
-    """(N, 3) velocity feed-forward (m/s), horizontal."""
-    yaw_rad: np.ndarray
-    """(N,) yaw setpoint (rad, clockwise from north)."""
-    status: np.ndarray
-    """(N,) int8 :class:`VehicleStatus` values."""
-    overridden: np.ndarray
-    """(N,) bool: the final safety check replaced the method's setpoint."""
-    goal_ne_m: np.ndarray
-    """(N, 2) goal (formation slot) of each vehicle (m)."""
-
-
-@runtime_checkable
-class PlanningAlgorithm(Protocol):
-    """What the ground station and the offline simulator need from a planner."""
-
-    name: ClassVar[str]
-    world: World
-    goals_ne_m: np.ndarray
-
-    def set_goals(self, goals_ne_m: np.ndarray) -> None:
-        """Replace the goals ``(N, 2)`` (m)."""
-
-    def tick(
-        self,
-        t_s: float,
-        pos_ne_m: np.ndarray,
-        vel_ne_m_s: np.ndarray,
-        moving_ne_m: np.ndarray | None = None,
-    ) -> PlanOutput:
-        """Plan one tick from positions ``(N, 2)`` (m), velocities ``(N, 2)`` (m/s) and the observed
-        moving-obstacle positions ``(Mm, 2)`` (m, in ``world.moving`` order; a NaN row = that
-        obstacle is not observed now, ``None`` = none is). Moving-obstacle velocities are estimated
-        from consecutive ticks. ``t_s`` is the caller's clock (s)."""
-
-
-@dataclass(eq=False)
-class TickContext:
-    """Arrays computed once per tick and shared by the hooks (shapes with N vehicles, K = 9
-    cells)."""
-
-    t_s: float
-    pos: np.ndarray
-    """(N, 2) positions (m)."""
-    vel: np.ndarray
-    """(N, 2) velocities (m/s)."""
-    cell: np.ndarray
-    """(N, 2) cell of each vehicle (clipped into the map)."""
-    cells: np.ndarray
-    """(N, K, 2) window cells."""
-    centres: np.ndarray
-    """(N, K, 2) window cell centres (m)."""
-    blocked: np.ndarray
-    """(N, K) bool: off-map, known occupied or inside a visible inflated moving obstacle."""
-    moving_ne_m: np.ndarray
-    """(Mm, 2) observed moving obstacle positions (m)."""
-    moving_visible: np.ndarray
-    """(N, Mm) bool."""
-    moving_sd: np.ndarray
-    """(N, K, Mm) signed distance of window centres to the inflated moving discs (m)."""
-    moving_vel_ne_m_s: np.ndarray
-    """(Mm, 2) moving-obstacle velocities estimated from the last two ticks (m/s)."""
-    moving_end_ne_m: np.ndarray
-    """(Mm, 2) predicted positions after ``corridor_horizon_s`` (m)."""
-    nb: np.ndarray
-    """(N, J) indices of each vehicle's repelling neighbours."""
-    nb_mask: np.ndarray
-    """(N, J) bool: neighbour slot used."""
-    nb_dist: np.ndarray
-    """(N, K, J) distance from window centres to those neighbours (m)."""
-    dist_goal: np.ndarray
-    """(N,) distance to goal (m)."""
-    window_u: np.ndarray | None = None
-    """(N, K) the method's potential at the window cells, ``inf`` where blocked (set after step
-    2)."""
-
-
-def neighbours(
-    pos_ne_m: np.ndarray, k_max: int, radius_m: float, use_tree: bool | None = None
-) -> tuple[np.ndarray, np.ndarray]:
-    """The ``k_max`` nearest other vehicles within ``radius_m`` of each vehicle.
-
-    Returns ``(idx (N, J), mask (N, J))`` with ``J = min(N - 1, k_max)``, nearest first. A distance
-    matrix is used for small fleets, a k-d tree (``O(N log N)``) from :data:`KDTREE_MIN_VEHICLES`.
-    """
-    n = pos_ne_m.shape[0]
-    j = min(n - 1, k_max)
-    if j <= 0:
-        return np.zeros((n, 0), dtype=np.intp), np.zeros((n, 0), dtype=bool)
-    rows = np.arange(n)[:, None]
-    if use_tree is None:
-        use_tree = n >= KDTREE_MIN_VEHICLES
-    if not use_tree:
-        d2 = np.sum((pos_ne_m[:, None, :] - pos_ne_m[None, :, :]) ** 2, axis=-1)
-        d2[np.arange(n), np.arange(n)] = np.inf
-        order = np.argsort(d2, axis=1, kind="stable")[:, :j]
-        mask = d2[rows, order] <= radius_m * radius_m
-        return order, mask
-    tree = cKDTree(pos_ne_m)
-    ub = radius_m * (1 + 1e-12) if math.isfinite(radius_m) else np.inf
-    d, idx = tree.query(pos_ne_m, k=j + 1, distance_upper_bound=ub)
-    idx = np.asarray(idx).reshape(n, j + 1)
-    d = np.asarray(d).reshape(n, j + 1)
-    is_self = idx == rows
-    # Move the vehicle itself to the end of its row, keeping the others nearest first.
-    order = np.argsort(is_self, axis=1, kind="stable")[:, :j]
-    idx = idx[rows, order]
-    d = d[rows, order]
-    mask = np.isfinite(d) & (idx < n)
-    return np.where(mask, idx, 0), mask
-
-
-class GridPotentialPlanner(ABC):
+class GridPotentialPlanner(PotentialTerms, ABC):
     """Fuzzy + cell decomposition go-to-goal with a method-specific potential (see module doc)."""
 
     name: ClassVar[str] = ""
@@ -597,44 +386,6 @@ class GridPotentialPlanner(ABC):
                 return ctx.pos[i].copy()
             radius = radius * 2 + 1
 
-    # ----------------------------------------------------------------------------- potentials
-    def vehicle_repulsion(self, ctx: TickContext) -> np.ndarray:
-        """Sum of ``k_Rj / (d_j / L)`` over each vehicle's neighbours at the window cells ``(N,
-        K)``."""
-        k = self.k_vehicle[ctx.nb][:, None, :]
-        return repulsion(
-            ctx.nb_dist, k, self.params.potential.length_scale_m, ctx.nb_mask[:, None, :]
-        )
-
-    def static_repulsion(self, ctx: TickContext) -> np.ndarray:
-        """Sum of ``k_o / (d_o / L)`` over each vehicle's known static obstacles ``(N, K)``."""
-        if not len(self.world.static):
-            return np.zeros(ctx.cells.shape[:2])
-        sd = self.world.static.signed_distance(ctx.centres) - self.world.safety_radius_m
-        return repulsion(
-            sd, self.k_static, self.params.potential.length_scale_m, self.known.known[:, None, :]
-        )
-
-    def moving_repulsion(self, ctx: TickContext) -> np.ndarray:
-        """Sum of ``k / (d / L)`` over the visible moving obstacles ``(N, K)``."""
-        if ctx.moving_sd.shape[-1] == 0:
-            return np.zeros(ctx.cells.shape[:2])
-        return repulsion(
-            ctx.moving_sd,
-            self.k_moving,
-            self.params.potential.length_scale_m,
-            ctx.moving_visible[:, None, :],
-        )
-
-    def euclidean_attraction(self, ctx: TickContext) -> np.ndarray:
-        """The paper's ``S_G`` at the window cells ``(N, K)``."""
-        return attraction(
-            ctx.centres,
-            self.goals_ne_m[:, None, :],
-            self.k_att[:, None],
-            self.params.potential.length_scale_m,
-        )
-
     @abstractmethod
     def window_potential(self, ctx: TickContext) -> np.ndarray:
         """Potential ``(N, K)`` of each vehicle at its window cells (before masking)."""
@@ -645,8 +396,8 @@ class GridPotentialPlanner(ABC):
         """Hook: change the chosen targets ``(N, 2)`` and statuses ``(N,)``; default: unchanged."""
         return target_ne_m, status
 
-    def on_known_map_changed(self, changed: np.ndarray) -> None:  # noqa: B027 (optional hook)
+    def on_known_map_changed(self, changed: np.ndarray) -> None:
         """Hook: the known maps of vehicles ``changed (N,) bool`` gained obstacles."""
 
-    def on_goals_changed(self) -> None:  # noqa: B027 (optional hook)
+    def on_goals_changed(self) -> None:
         """Hook: :attr:`goals_ne_m` was (re)set."""

@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from fcdapf_mav.planner.algorithms.base import GridPotentialPlanner, TickContext
+from fcdapf_mav.planner.algorithms.base import GridPotentialPlanner
 from fcdapf_mav.planner.algorithms.registry import register
+from fcdapf_mav.planner.algorithms.window import TickContext
 
 
 @register

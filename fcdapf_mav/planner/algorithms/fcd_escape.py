@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from fcdapf_mav.planner.algorithms.base import TickContext
 from fcdapf_mav.planner.algorithms.fcdapf import FCDAPF
 from fcdapf_mav.planner.algorithms.registry import register
+from fcdapf_mav.planner.algorithms.window import TickContext
 
 
 @register

@@ -33,14 +33,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from fcdapf_mav.planner.algorithms.base import (
-    CENTRE,
-    WINDOW_OFFSETS,
-    GridPotentialPlanner,
-    TickContext,
-    VehicleStatus,
-)
+from fcdapf_mav.planner.algorithms.base import GridPotentialPlanner
+from fcdapf_mav.planner.algorithms.contract import VehicleStatus
 from fcdapf_mav.planner.algorithms.registry import register
+from fcdapf_mav.planner.algorithms.window import CENTRE, WINDOW_OFFSETS, TickContext
 from fcdapf_mav.planner.geometry import bearing
 
 DESCENT, APPROACH, FOLLOW = 0, 1, 2

@@ -26,13 +26,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from fcdapf_mav.planner.algorithms.base import (
-    CENTRE,
-    GridPotentialPlanner,
-    TickContext,
-    VehicleStatus,
-)
+from fcdapf_mav.planner.algorithms.base import GridPotentialPlanner
+from fcdapf_mav.planner.algorithms.contract import VehicleStatus
 from fcdapf_mav.planner.algorithms.registry import register
+from fcdapf_mav.planner.algorithms.window import CENTRE, TickContext
 from fcdapf_mav.planner.geodesic import clearance_cost, geodesic_distance
 from fcdapf_mav.planner.geometry import clamp
 
@@ -144,5 +141,5 @@ class FCDAPFGeo(GridPotentialPlanner):
         return target_ne_m, status
 
 
-# Window index of the offset (d_north + 1, d_east + 1), matching base.WINDOW_OFFSETS.
+# Window index of the offset (d_north + 1, d_east + 1), matching window.WINDOW_OFFSETS.
 _WINDOW_INDEX = np.array([[5, 4, 3], [6, 8, 2], [7, 0, 1]], dtype=np.intp)

@@ -6,7 +6,8 @@ from typing import Any
 
 import numpy as np
 
-from fcdapf_mav.planner.algorithms.base import GridPotentialPlanner, PlanningAlgorithm
+from fcdapf_mav.planner.algorithms.base import GridPotentialPlanner
+from fcdapf_mav.planner.algorithms.contract import PlanningAlgorithm
 from fcdapf_mav.planner.errors import UnknownAlgorithmError
 from fcdapf_mav.planner.grid import World
 

@@ -1,0 +1,71 @@
+"""The potential terms a grid method composes its window potential from (paper Fig. 4-5).
+
+Attraction to the goal and repulsion from other vehicles, known static obstacles and visible moving
+obstacles, each evaluated at the window cells ``(N, K)`` of one tick (:class:`TickContext`) with the
+per-vehicle gains the planner holds. A method's ``window_potential`` adds the terms it uses
+(``fcd.py``: attraction only; ``fcdapf.py``: all four).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fcdapf_mav.planner.algorithms.contract import PlannerParams
+from fcdapf_mav.planner.algorithms.window import TickContext
+from fcdapf_mav.planner.grid import KnownMaps, World
+from fcdapf_mav.planner.potential import attraction, repulsion
+
+
+class PotentialTerms:
+    """The terms, for a planner that holds these gains and maps (:class:`GridPotentialPlanner`)."""
+
+    world: World
+    params: PlannerParams
+    known: KnownMaps
+    goals_ne_m: np.ndarray
+    """(N, 2) goals (m)."""
+    k_att: np.ndarray
+    """(N,) attraction gains."""
+    k_vehicle: np.ndarray
+    """(N,) gains of each vehicle's repulsion on the others."""
+    k_static: np.ndarray
+    """Per static obstacle repulsion gains."""
+    k_moving: np.ndarray
+    """Per moving obstacle repulsion gains."""
+
+    def vehicle_repulsion(self, ctx: TickContext) -> np.ndarray:
+        """Sum of ``k_Rj / (d_j / L)`` over each vehicle's neighbours at the window cells ``(N,
+        K)``."""
+        k = self.k_vehicle[ctx.nb][:, None, :]
+        return repulsion(
+            ctx.nb_dist, k, self.params.potential.length_scale_m, ctx.nb_mask[:, None, :]
+        )
+
+    def static_repulsion(self, ctx: TickContext) -> np.ndarray:
+        """Sum of ``k_o / (d_o / L)`` over each vehicle's known static obstacles ``(N, K)``."""
+        if not len(self.world.static):
+            return np.zeros(ctx.cells.shape[:2])
+        sd = self.world.static.signed_distance(ctx.centres) - self.world.safety_radius_m
+        return repulsion(
+            sd, self.k_static, self.params.potential.length_scale_m, self.known.known[:, None, :]
+        )
+
+    def moving_repulsion(self, ctx: TickContext) -> np.ndarray:
+        """Sum of ``k / (d / L)`` over the visible moving obstacles ``(N, K)``."""
+        if ctx.moving_sd.shape[-1] == 0:
+            return np.zeros(ctx.cells.shape[:2])
+        return repulsion(
+            ctx.moving_sd,
+            self.k_moving,
+            self.params.potential.length_scale_m,
+            ctx.moving_visible[:, None, :],
+        )
+
+    def euclidean_attraction(self, ctx: TickContext) -> np.ndarray:
+        """The paper's ``S_G`` at the window cells ``(N, K)``."""
+        return attraction(
+            ctx.centres,
+            self.goals_ne_m[:, None, :],
+            self.k_att[:, None],
+            self.params.potential.length_scale_m,
+        )
