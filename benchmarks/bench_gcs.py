@@ -21,7 +21,11 @@ emulator in the same process (what ``fcdapf-gcs --mission M --speedup K`` does).
    lockstep it replaced (``Runner(paced_lockstep=True)``: a pacer at the speedup outside planning,
    the runner stepping and polling while planning), in the same run; the driver's runs must be
    the same flight.
+5. ``--speedup K`` as the command flies it (the event-driven lockstep paced at K): every K the
+   same flight, none lost as a failsafe.
 
+This script measures; the page and its headline rows are written from the numbers by
+``benchmarks/gcs_page.py``.
 """
 
 from __future__ import annotations
@@ -37,7 +41,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pages import argv, command_line, machine_facts, page_head, write_page
+from gcs_page import lockstep_markdown, markdown, paced_markdown
+from pages import argv, command_line, machine_facts, write_page
 
 from fcdapf_mav.gcs.mission import Mission, load_mission, parse_mission
 from fcdapf_mav.gcs.runner import Runner, RunResult
@@ -191,75 +196,10 @@ def paced(m: Mission, speedup: float | None, run_dir: Path) -> dict[str, Any]:
     }
 
 
-def paced_markdown(
-    runs: dict[str, Any], ladder: dict[str, Any]
-) -> tuple[str, list[tuple[str, str, str]]]:
-    """Section 5 (``--speedup K`` with back-pressure) and its headline row."""
-    ref = runs.get("max")
-    lines = [
-        "",
-        "## `--speedup K` as the command flies it: vehicle time waits for the ground station",
-        "",
-        "`Runner(mission, speedup=K, lockstep=True, pace=True)`: the event-driven lockstep, the",
-        "emulator's clock capped at K x the wall clock (`max`: uncapped). *Flight*: first",
-        "connection to the last vehicle command (`summary.json` `run`). *Same flight*: time to",
-        "formation, minimum separation and the driver's advances equal to the `max` run's. The",
-        "wall-clock ladder above (`--wall-clock`, the emulator on its own clock) is the baseline.",
-        "",
-        "| --speedup | formed | time to formation (s) | min separation (m) | flight wall (s) "
-        "| achieved | pace waits | same flight as max |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-
-    def key(r: dict[str, Any]) -> tuple[Any, ...]:
-        return (r["time_to_formation_s"], r["min_separation_m"], r["advances"])
-
-    for label, r in runs.items():
-        same = "-" if ref is None or label == "max" else ("yes" if key(r) == key(ref) else "**no**")
-        lines.append(
-            f"| {label} | {'yes' if r['ok'] else 'no: ' + str(r['reason'])[:40]} | "
-            f"{fmt(r['time_to_formation_s'], 2)} | {fmt(r['min_separation_m'], 4)} | "
-            f"{fmt(r['flight_wall_s'], 2)} | {fmt(r['achieved'], 1)}x | {r['pace_waits']} | "
-            f"{same} |"
-        )
-    all_same = ref is not None and all(key(r) == key(ref) and r["ok"] for r in runs.values())
-    wall_ok = [float(k) for k, r in ladder.items() if r["ok"]]
-    wall_fail = [float(k) for k, r in ladder.items() if not r["ok"]]
-    lines += [
-        "",
-        (
-            "Every `--speedup` above flies the same flight, formed, none lost as a failsafe."
-            if all_same
-            else "**Not every `--speedup` flew the same flight.**"
-        ),
-    ]
-    heads: list[tuple[str, str, str]] = []
-    if runs:
-        top = max((float(k) for k in runs if k != "max"), default=None)
-        heads.append(
-            (
-                "highest `--speedup` that flies the same flight (built-in emulator)",
-                (f"every K measured (up to {top:g} and max)" if all_same else "see section 5")
-                + f"; max achieved {fmt(ref['achieved'] if ref else None, 1)}x; "
-                + "`--wall-clock` baseline: formed at "
-                + (", ".join(f"{k:g}" for k in wall_ok) or "none")
-                + (", failed at " + ", ".join(f"{k:g}" for k in wall_fail) if wall_fail else ""),
-                "never a failsafe (issue 10)",
-            )
-        )
-    return "\n".join(lines) + "\n", heads
-
-
 def offline_ttf(m: Mission, algorithm: str) -> float:
     sc = m.scenario
     res = simulate(sc, algorithm, model=FleetModel(sc.n), t_max_s=90.0)
     return float(compute_metrics(res).time_to_formation_s)
-
-
-def fmt(x: Any, nd: int = 1) -> str:
-    if x is None or (isinstance(x, float) and not np.isfinite(x)):
-        return "-"
-    return f"{x:.{nd}f}"
 
 
 def main() -> int:
@@ -337,170 +277,6 @@ def main() -> int:
     if args.write:
         write_page("gcs", text, heads, command_line("bench_gcs.py", argv()), facts)
     return 0
-
-
-def lockstep_markdown(wall: dict[str, Any]) -> tuple[str, list[tuple[str, str, str]]]:
-    """Section 4 and its headline row."""
-    lines = [
-        "",
-        "## Lockstep wall time (`fcdapf-gcs --mission missions/v_formation.yaml --speedup max`)",
-        "",
-        "`Runner(mission, lockstep=True)`, unpaced, as `--speedup max` flies it. *Flight*: from",
-        "the first status event (connecting) to the last vehicle landed and disarmed; *run*: all",
-        "of `Runner.run()`, with the emulator's start and the export of the `.tlog` to CSV,",
-        "summary and PNG. Speed-up = vehicle time / wall time. *paced*: the lockstep this",
-        "replaced (`paced_lockstep=True`, still what MAVSDK links fly): a pacer at the speedup",
-        "outside planning, the runner stepping the emulator and polling for telemetry while",
-        "planning. *driven*: `gcs.lockstep`, every hand-off an event.",
-        "",
-        "| lockstep | run | vehicle (s) | flight wall (s) | flight speed-up | run wall (s) "
-        "| run speed-up | time to formation (s) | min separation (m) |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    for kind in ("paced", "driven"):
-        for k, r in enumerate(wall[kind]):
-            lines.append(
-                f"| {kind} | {k + 1} | {fmt(r['vehicle_s'])} | {fmt(r['flight_wall_s'], 2)} | "
-                f"{fmt(r['vehicle_s'] / r['flight_wall_s'], 1)}x | {fmt(r['run_wall_s'], 2)} | "
-                f"{fmt(r['vehicle_s'] / r['run_wall_s'], 1)}x | "
-                f"{fmt(r['time_to_formation_s'], 2)} | {fmt(r['min_separation_m'], 4)} |"
-            )
-    driven = wall["driven"]
-    same = len({(r["time_to_formation_s"], r["min_separation_m"], r["advances"]) for r in driven})
-    lines += [
-        "",
-        f"The {len(driven)} driven runs are "
-        + ("the same flight" if same == 1 else "**not** the same flight")
-        + " (time to formation, minimum separation and the driver's advances equal; the test"
-        " `tests/gcs/test_lockstep.py` compares every message of two runs).",
-    ]
-    heads: list[tuple[str, str, str]] = []
-    if driven and wall["paced"]:
-        best = min(driven, key=lambda r: r["flight_wall_s"])
-        base = wall["paced"][0]
-        heads.append(
-            (
-                "`v_formation` at `--speedup max` (lockstep, deterministic)",
-                f"flight **{fmt(best['flight_wall_s'], 2)} s** wall for "
-                f"{fmt(best['vehicle_s'])} s ({fmt(best['vehicle_s'] / best['flight_wall_s'], 1)}"
-                f"x), whole run {fmt(best['run_wall_s'], 2)} s; paced baseline "
-                f"{fmt(base['flight_wall_s'], 1)} s ("
-                f"{fmt(base['vehicle_s'] / base['flight_wall_s'], 2)}x)",
-                ">= 30x (issue 10)",
-            )
-        )
-    return "\n".join(lines) + "\n", heads
-
-
-def _formed(r: dict[str, Any]) -> str:
-    if r["ok"]:
-        return f"yes ({fmt(r['time_to_formation_s'])} s)"
-    return "no: " + str(r["reason"])[:60]
-
-
-def markdown(
-    stream: dict[str, Any],
-    ladder: dict[str, Any],
-    ttf: dict[str, Any],
-    facts: dict[str, str],
-    cmd: str,
-) -> tuple[str, list[tuple[str, str, str]]]:
-    """The page and its headline rows, from the measured runs."""
-    lines = [
-        *page_head("Ground-station performance", "bench_gcs.py", cmd, facts),
-        "Every run is the real thing: `Runner` -> one pymavlink link (thread) per vehicle ->",
-        "loopback UDP -> the built-in emulator (12-state model, PX4 flavour) in the same process,",
-        "the planner ticking at 20 Hz, the run exporting its `.tlog` / CSV / summary / PNG at the",
-        "end (included in the wall times). Setpoint intervals are measured from 0.5 s after the",
-        "planning start to its end, all vehicles pooled. The 30-vehicle mission: 30 vehicles 6 m",
-        "apart in a row on a 200 x 120 m map, each flying 40 m north to its slot.",
-        "",
-        "## Setpoint interval per vehicle while planning",
-        "",
-        "| run | p50 vehicle (ms) | p99 vehicle (ms) | max vehicle (ms) | p50 wall (ms) "
-        "| p99 wall (ms) | vehicle/wall ratio | formed |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for label, r in stream.items():
-        iv, iw = r.get("interval_vehicle_ms", {}), r.get("interval_wall_ms", {})
-        lines.append(
-            f"| {label} | {fmt(iv.get('p50'))} | {fmt(iv.get('p99'))} | {fmt(iv.get('max'))} | "
-            f"{fmt(iw.get('p50'))} | {fmt(iw.get('p99'))} | {fmt(r['speed_ratio'], 2)} | "
-            f"{_formed(r)} |"
-        )
-    lines += [
-        "",
-        "## Speed-up ladder (`v_formation`, fcdapf, wall clock)",
-        "",
-        "| speedup asked | formed | time to formation (s) | wall (s) | vehicle (s) "
-        "| achieved ratio | lag resets | setpoint p99 vehicle (ms) |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for k, r in ladder.items():
-        iv = r.get("interval_vehicle_ms", {})
-        lines.append(
-            f"| {float(k):g} | {'yes' if r['ok'] else 'no'} | {fmt(r['time_to_formation_s'], 2)} "
-            f"| {fmt(r['wall_s'])} | {fmt(r['vehicle_s'])} | {fmt(r['speed_ratio'], 1)} | "
-            f"{r['lag_resets']} | {fmt(iv.get('p99'))} |"
-        )
-    formed_k = [float(k) for k, r in ladder.items() if r["ok"]]
-    top = max(formed_k) if formed_k else None
-    lines += [
-        "",
-        (
-            f"Highest speed-up asked that still reaches formation: **{top:g}** (achieved "
-            f"{fmt(ladder[str(top)]['speed_ratio'], 1)}x, {fmt(ladder[str(top)]['wall_s'])} s "
-            "wall)."
-            if top is not None
-            else "No speed-up of the ladder reached formation."
-        ),
-        "",
-        "## Time to formation: lockstep over MAVLink against the offline 12-state simulator",
-        "",
-        "| experiment | algorithm | lockstep: formed | t form (s) | offline 12-state (s) "
-        "| diff | wall (s) |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for key, r in ttf.items():
-        name, alg = key.split("/")
-        t, ref = r["time_to_formation_s"], r["offline_s"]
-        diff = f"{100 * (t - ref) / ref:+.1f} %" if t is not None and np.isfinite(ref) else "-"
-        lines.append(
-            f"| {name} | `{alg}` | {'yes' if r['ok'] else 'no'} | {fmt(t, 2)} | {fmt(ref, 2)} | "
-            f"{diff} | {fmt(r['wall_s'])} |"
-        )
-    heads = []
-    for label, r in stream.items():
-        if r["speed_ratio"] is None:
-            continue
-        iv, iw = r.get("interval_vehicle_ms", {}), r.get("interval_wall_ms", {})
-        heads.append(
-            (
-                f"setpoint interval while planning, {label}",
-                f"p50 **{fmt(iv.get('p50'))} ms**, p99 {fmt(iv.get('p99'))} ms (vehicle time); "
-                f"p99 {fmt(iw.get('p99'))} ms wall; process at {fmt(r['speed_ratio'], 2)}x",
-                ">= 20 Hz, never stalled",
-            )
-        )
-    real = stream.get("3 vehicles (`v_formation`), speedup 1")
-    if real is not None:
-        heads.append(
-            (
-                "`v_formation` wall time at `--speedup 1`",
-                f"{fmt(real['wall_s'])} s for {fmt(real['vehicle_s'])} s of vehicle time "
-                f"(formation after {fmt(real['time_to_formation_s'])} s)",
-                "-",
-            )
-        )
-    if top is not None:
-        heads.append(
-            (
-                "highest speed-up that still reaches formation",
-                f"asked {top:g}x (achieved {fmt(ladder[str(top)]['speed_ratio'], 1)}x)",
-                "-",
-            )
-        )
-    return "\n".join(lines) + "\n", heads
 
 
 if __name__ == "__main__":
