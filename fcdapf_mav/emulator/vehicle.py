@@ -8,6 +8,9 @@ The scheduler (emulator.py) owns time and calls, per tick: ``pre_step(t)`` of ev
 (mode logic, failsafes), one ``Fleet.step`` for all of them (physics, :mod:`.fleet_slot`), then
 ``post_step(t)`` of every vehicle (telemetry). Incoming frames are handled as soon
 as they are read, at the current vehicle time, so acks never wait for a tick.
+
+The endpoint's two halves live beside it: what each received message does (:mod:`.inbound`) and
+the framing and one-off messages it sends (:mod:`.outbound`, the vehicle's base class).
 """
 
 from __future__ import annotations
@@ -23,27 +26,16 @@ import numpy as np
 from fcdapf_mav.control.api import Behaviour
 from fcdapf_mav.control.errors import BehaviourError, NonFiniteStateError, SetpointError
 from fcdapf_mav.emulator import telemetry as tm
-from fcdapf_mav.emulator.codec import (
-    DecodeError,
-    Frame,
-    SigningState,
-    decode_frame,
-    frame_v2,
-    mavlink,
-    packer,
-)
-from fcdapf_mav.emulator.commands import run_command
+from fcdapf_mav.emulator.codec import Frame, SigningState
 from fcdapf_mav.emulator.config import EmulatorConfig
 from fcdapf_mav.emulator.errors import EmulatorConfigError
-from fcdapf_mav.emulator.flavour import (
-    MAV_RESULT_ACCEPTED,
-    MAV_RESULT_COMMAND_UNSUPPORTED_MAV_FRAME,
-    Flavour,
-)
+from fcdapf_mav.emulator.flavour import MAV_RESULT_ACCEPTED, Flavour
 from fcdapf_mav.emulator.fleet_slot import FleetSlot
+from fcdapf_mav.emulator.inbound import handle_frame
 from fcdapf_mav.emulator.link import Link
 from fcdapf_mav.emulator.modes import FlightMode, ModeKind
-from fcdapf_mav.emulator.params import ParamSetError, ParamTable, ParamTypeMismatch
+from fcdapf_mav.emulator.outbound import Outbound
+from fcdapf_mav.emulator.params import ParamSetError, ParamTable
 from fcdapf_mav.emulator.setpoints import Setpoint
 from fcdapf_mav.emulator.snapshot import fill_snapshot
 from fcdapf_mav.geo import GeoPoint, ned_to_geodetic
@@ -54,12 +46,8 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-Msg = mavlink.MAVLink_message
-"""A decoded pymavlink message."""
-
 COMP_ID = 1
 MAV_TYPE_QUADROTOR = 2
-MAV_TYPE_GCS = 6
 
 PARAMS_PER_TICK = 20
 """PARAM_VALUEs of a PARAM_REQUEST_LIST sent per scheduler tick (keeps the tick bounded)."""
@@ -85,12 +73,7 @@ class VehicleCounters:
     tx_frames: int = 0
 
 
-def _f(value: float) -> float:
-    """A command parameter as a float with NaN kept (MAVSDK sends NaN for unused params)."""
-    return float(value)
-
-
-class EmulatedVehicle:
+class EmulatedVehicle(Outbound):
     """A MAVLink autopilot around one simulated quadrotor."""
 
     def __init__(
@@ -165,24 +148,6 @@ class EmulatedVehicle:
         self._snap_t = -1.0
         self.omega_max_sq = 4.0 * config.airframe.omega_max**2
         """Largest sum of squared rotor speeds (rad^2/s^2): VFR_HUD throttle 100 %."""
-        self._handlers = {
-            mavlink.MAVLINK_MSG_ID_HEARTBEAT: self._on_heartbeat,
-            mavlink.MAVLINK_MSG_ID_COMMAND_LONG: self._on_command_long,
-            mavlink.MAVLINK_MSG_ID_COMMAND_INT: self._on_command_int,
-            mavlink.MAVLINK_MSG_ID_SET_MODE: self._on_set_mode,
-            mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED: self._on_setpoint,
-            mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT: self._on_setpoint,
-            mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_LIST: self._on_param_request_list,
-            mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_READ: self._on_param_request_read,
-            mavlink.MAVLINK_MSG_ID_PARAM_SET: self._on_param_set,
-            mavlink.MAVLINK_MSG_ID_TIMESYNC: self._on_timesync,
-            mavlink.MAVLINK_MSG_ID_PING: self._on_ping,
-            mavlink.MAVLINK_MSG_ID_SETUP_SIGNING: self._on_setup_signing,
-            mavlink.MAVLINK_MSG_ID_REQUEST_DATA_STREAM: self._on_request_data_stream,
-            mavlink.MAVLINK_MSG_ID_MISSION_REQUEST_LIST: self._on_mission_request_list,
-            mavlink.MAVLINK_MSG_ID_MISSION_COUNT: self._on_mission_count,
-            mavlink.MAVLINK_MSG_ID_MISSION_CLEAR_ALL: self._on_mission_clear_all,
-        }
 
     def set_signing(self, state: SigningState | None) -> None:
         """Install (or, with None, remove) the signing state; while it is on, only a verified
@@ -392,7 +357,7 @@ class EmulatedVehicle:
         self.t_s = t_s
         for _ in range(min(PARAMS_PER_TICK, len(self._param_queue))):
             link, idx = self._param_queue.popleft()
-            self._send_param(link, self.params.names[idx])
+            self.send_param(link, self.params.names[idx])
         for link in self.links:
             due = self.streams[id(link)].due(t_s)
             if not due:
@@ -418,237 +383,18 @@ class EmulatedVehicle:
         links = sum(link.parse.total_dropped() for link in self.links)
         return links + c.rx_malformed + c.rx_signing_rejected
 
-    # --- sending --------------------------------------------------------------------------------
-    def _emit(self, link: Link, msgid: int, crc_extra: int, name: str, values: list) -> None:
-        payload = packer(name).pack(values)
-        seq = link.next_seq()
-        link.queue(frame_v2(msgid, crc_extra, payload, seq, self.sysid, self.compid, self.signing))
-        self.counters.tx_frames += 1
-
-    def notice(self, text: str, severity: int = 2) -> None:
-        """STATUSTEXT on every link (severity 2 = CRITICAL, as arming refusals are sent)."""
-        raw = text.encode()[:50]
-        for link in self.links:
-            self.send(link, "STATUSTEXT", [severity, raw, 0, 0])
-
-    def send(self, link: Link, name: str, values: list) -> None:
-        """Queue message ``name`` with field ``values`` (declaration order) on ``link``."""
-        p = packer(name)
-        self._emit(link, p.msgid, p.crc_extra, name, values)
-
-    def _ack(self, link: Link, frame: Frame, command: int, result: int) -> None:
-        self.send(link, "COMMAND_ACK", [command, result, 0, 0, frame.sysid, frame.compid])
-
-    def _send_param(self, link: Link, name: str) -> None:
-        value, ptype = self.params.wire(name)
-        self.send(
-            link,
-            "PARAM_VALUE",
-            [name.encode(), value, ptype, len(self.params), self.params.index_of(name)],
-        )
-
-    def send_autopilot_version(self, link: Link) -> None:
-        """AUTOPILOT_VERSION with the flavour's honest capability bits."""
-        uid = 0x4644_4150_0000_0000 | self.sysid  # "FDAP" + system id
-        self.send(
-            link,
-            "AUTOPILOT_VERSION",
-            [
-                self.flavour.capabilities,
-                self.flavour.flight_sw_version,
-                0,
-                0,
-                0,
-                list(b"fcdapf\x00\x00"),
-                [0] * 8,
-                [0] * 8,
-                0,
-                0,
-                uid,
-                [0] * 18,
-            ],
-        )
-
-    def send_now(self, link: Link, name: str) -> bool:
-        """Send one instance of a streamable message now (REQUEST_MESSAGE); False if unknown."""
-        d = tm.STREAMS_BY_NAME.get(name)
-        if d is None:
-            return False
-        values = d.encode(self.snapshot())
-        if values is None:
-            return False
-        self.send(link, name, values)
-        return True
-
-    # --- receiving ------------------------------------------------------------------------------
-    def handle(self, frame: Frame, link: Link) -> None:
-        """Process one CRC-valid frame read on ``link`` (never raises on hostile content)."""
-        c = self.counters
-        c.rx_frames += 1
-        if frame.sysid == self.sysid and frame.compid == self.compid:
-            c.rx_not_for_us += 1  # our own echo
-            return
-        if self.signing is not None:
-            if not self.signing.accept(frame):
-                c.rx_signing_rejected += 1
-                return
-            if frame.signed:  # only a verified sender may become the telemetry partner
-                link.offer_partner(frame.src)
-        handler = self._handlers.get(frame.msgid)
-        if handler is None:
-            c.rx_unhandled += 1
-            return
-        try:
-            msg = decode_frame(frame)
-        except DecodeError:
-            c.rx_malformed += 1
-            return
-        handler(msg, frame, link)
-
-    def _for_me(self, target_system: int, target_component: int | None = None) -> bool:
-        if target_system not in (0, self.sysid):
-            return False
-        return target_component is None or target_component in (0, self.compid)
-
-    def _on_heartbeat(self, msg: Msg, frame: Frame, link: Link) -> None:
-        gcs_sysid = self.params.get("MAV_GCS_SYSID") if "MAV_GCS_SYSID" in self.params else None
-        if msg.type == MAV_TYPE_GCS and (gcs_sysid is None or frame.sysid == int(gcs_sysid)):
-            self.gcs_heartbeat_t = self.t_s
-            self.gcs_lost = False
-
-    def _on_command_long(self, msg: Msg, frame: Frame, link: Link) -> None:
-        if not self._for_me(msg.target_system, msg.target_component):
-            self.counters.rx_not_for_us += 1
-            return
-        p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
-        self._command(msg.command, tuple(_f(x) for x in p), frame, link)
-
-    def _on_command_int(self, msg: Msg, frame: Frame, link: Link) -> None:
-        if not self._for_me(msg.target_system, msg.target_component):
-            self.counters.rx_not_for_us += 1
-            return
-        frames = self.flavour.command_int_frames
-        if frames is not None and msg.frame not in frames:
-            self.counters.commands_unsupported += 1
-            self._ack(link, frame, msg.command, MAV_RESULT_COMMAND_UNSUPPORTED_MAV_FRAME)
-            return
-        p = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
-        self._command(msg.command, tuple(_f(x) for x in p), frame, link)
-
-    def _command(self, command: int, p: tuple[float, ...], frame: Frame, link: Link) -> None:
-        self.counters.commands += 1
-        self._ack(link, frame, command, run_command(self, command, p, link))
-
-    def _on_set_mode(self, msg: Msg, frame: Frame, link: Link) -> None:
-        if not self._for_me(msg.target_system):
-            self.counters.rx_not_for_us += 1
-            return
-        result = self.request_mode(self.flavour.mode_from_set_mode(msg.base_mode, msg.custom_mode))
-        if self.flavour.set_mode_ack_command is not None:
-            self._ack(link, frame, self.flavour.set_mode_ack_command, result)
-
-    def _on_setpoint(self, msg: Msg, frame: Frame, link: Link) -> None:
-        if not self._for_me(msg.target_system, msg.target_component):
-            self.counters.rx_not_for_us += 1
-            return
-        self.flavour.on_setpoint(self, msg)
-
-    def _on_param_request_list(self, msg: Msg, frame: Frame, link: Link) -> None:
-        if not self._for_me(msg.target_system, msg.target_component):
-            self.counters.rx_not_for_us += 1
-            return
+    # --- parameters ----------------------------------------------------------------------------
+    def queue_param_list(self, link: Link) -> None:
+        """Queue every PARAM_VALUE for ``link`` (PARAM_REQUEST_LIST; a repeated request restarts
+        that link's list), sent ``PARAMS_PER_TICK`` a tick by :meth:`post_step`."""
         self._param_queue = deque(item for item in self._param_queue if item[0] is not link)
         self._param_queue.extend((link, i) for i in range(len(self.params)))
 
-    def _on_param_request_read(self, msg: Msg, frame: Frame, link: Link) -> None:
-        if not self._for_me(msg.target_system, msg.target_component):
-            self.counters.rx_not_for_us += 1
-            return
-        name = _param_name(msg.param_id)
-        if msg.param_index >= 0:
-            if msg.param_index >= len(self.params):
-                self.counters.params_rejected += 1
-                return
-            name = self.params.names[msg.param_index]
-        if name not in self.params:
-            self.counters.params_rejected += 1
-            return
-        self._send_param(link, name)
-
-    def _on_param_set(self, msg: Msg, frame: Frame, link: Link) -> None:
-        if not self._for_me(msg.target_system, msg.target_component):
-            self.counters.rx_not_for_us += 1
-            return
-        name = _param_name(msg.param_id)
-        if name not in self.params:
-            self.counters.params_rejected += 1
-            return
-        try:
-            self.params.set_from_wire(name, float(msg.param_value), int(msg.param_type))
-        except ParamSetError as exc:
-            self.counters.params_rejected += 1
-            log.info("vehicle %d: PARAM_SET refused: %s", self.sysid, exc)
-            if isinstance(exc, ParamTypeMismatch) and not self.flavour.answers_param_type_mismatch:
-                return  # PX4 logs the mismatch and sends nothing
-        self._send_param(link, name)
-
-    def _on_timesync(self, msg: Msg, frame: Frame, link: Link) -> None:
-        if msg.tc1 == 0:
-            self.send(link, "TIMESYNC", [int(self.t_s * 1e9), msg.ts1])
-
-    def _on_ping(self, msg: Msg, frame: Frame, link: Link) -> None:
-        if msg.target_system == 0 and msg.target_component == 0:
-            self.send(link, "PING", [msg.time_usec, msg.seq, frame.sysid, frame.compid])
-
-    def _on_setup_signing(self, msg: Msg, frame: Frame, link: Link) -> None:
-        if not self._for_me(msg.target_system, msg.target_component):
-            self.counters.rx_not_for_us += 1
-            return
-        key = bytes(msg.secret_key)
-        if not any(key):
-            self.set_signing(None)
-            log.info("vehicle %d: signing disabled by SETUP_SIGNING", self.sysid)
-            return
-        state = SigningState(key, self.flavour.allow_unsigned)
-        state.timestamp = max(state.timestamp, int(msg.initial_timestamp))
-        self.set_signing(state)
-        log.info("vehicle %d: signing key installed by SETUP_SIGNING", self.sysid)
-
-    def _on_request_data_stream(self, msg: Msg, frame: Frame, link: Link) -> None:
-        if not self._for_me(msg.target_system, msg.target_component):
-            self.counters.rx_not_for_us += 1
-            return
-        names = tm.AP_DATA_STREAM_GROUPS.get(msg.req_stream_id)
-        if names is None or not self.flavour.honours_request_data_stream:
-            self.counters.rx_unhandled += 1
-            return
-        hz = float(msg.req_message_rate) if msg.start_stop else 0.0
-        table = self.streams[id(link)]
-        for name in names:
-            table.set_rate(name, hz, now_s=self.t_s)
-
-    def _on_mission_request_list(self, msg: Msg, frame: Frame, link: Link) -> None:
-        if not self._for_me(msg.target_system, msg.target_component):
-            return
-        self.send(link, "MISSION_COUNT", [frame.sysid, frame.compid, 0, msg.mission_type])
-
-    def _on_mission_count(self, msg: Msg, frame: Frame, link: Link) -> None:
-        if not self._for_me(msg.target_system, msg.target_component):
-            return
-        # Missions are not emulated: refuse the upload as an autopilot without storage does.
-        self.send(link, "MISSION_ACK", [frame.sysid, frame.compid, 3, msg.mission_type])
-
-    def _on_mission_clear_all(self, msg: Msg, frame: Frame, link: Link) -> None:
-        if not self._for_me(msg.target_system, msg.target_component):
-            return
-        self.send(link, "MISSION_ACK", [frame.sysid, frame.compid, 0, msg.mission_type])
-
-
-def _param_name(raw: bytes | str) -> str:
-    """A PARAM_* param_id as text (16 chars, NUL-padded unless exactly 16 long)."""
-    if isinstance(raw, bytes):
-        raw = raw.split(b"\x00", 1)[0].decode("ascii", errors="replace")
-    return raw.split("\x00", 1)[0]
+    # --- receiving ------------------------------------------------------------------------------
+    def handle(self, frame: Frame, link: Link) -> None:
+        """Process one CRC-valid frame read on ``link`` (never raises on hostile content): see
+        :mod:`.inbound`."""
+        handle_frame(self, frame, link)
 
 
 __all__ = ["COMP_ID", "EmulatedVehicle", "VehicleCounters"]
