@@ -7,7 +7,7 @@ manager for tests), the pytest plugin ``fcdapf_mav.emulator.pytest_plugin`` and 
 """
 
 from fcdapf_mav.emulator.config import EmulatorConfig, LinkSpec
-from fcdapf_mav.emulator.emulator import Emulator, EmulatorStats, VehicleStatus
+from fcdapf_mav.emulator.emulator import Emulator
 from fcdapf_mav.emulator.errors import (
     EmulatorConfigError,
     EmulatorError,
@@ -15,6 +15,7 @@ from fcdapf_mav.emulator.errors import (
     EmulatorStateError,
 )
 from fcdapf_mav.emulator.harness import EmulatedVehicles, emulated_vehicles
+from fcdapf_mav.emulator.status import EmulatorStats, VehicleStatus
 from fcdapf_mav.geo import GeoPoint
 
 __all__ = [

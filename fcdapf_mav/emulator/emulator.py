@@ -18,7 +18,8 @@ falls more than ``max_lag_s`` behind it stops trying to catch up (``lag_resets``
 bursting. With the manual clock time moves only inside ``advance(seconds)`` (lockstep tests).
 
 All state is touched under ``self.lock`` (held by the scheduler for each pass, released while it
-waits), so other threads may read vehicles through ``vehicle_status`` or ``with emu.lock``.
+waits), so other threads may read vehicles through ``vehicle_status`` or ``with emu.lock``; what
+those reports hold is :mod:`.status`.
 """
 
 from __future__ import annotations
@@ -30,7 +31,6 @@ import socket
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
 from typing import Any, TypeVar
 
 import numpy as np
@@ -41,8 +41,15 @@ from fcdapf_mav.emulator.ardupilot import ArduPilotFlavour
 from fcdapf_mav.emulator.config import EmulatorConfig
 from fcdapf_mav.emulator.errors import EmulatorError, EmulatorStateError
 from fcdapf_mav.emulator.flavour import Flavour
-from fcdapf_mav.emulator.link import Link, TcpServerLink, UdpLink, make_link
+from fcdapf_mav.emulator.link import Link, client_string, make_link
 from fcdapf_mav.emulator.px4 import Px4Flavour
+from fcdapf_mav.emulator.status import (
+    EmulatorStats,
+    VehicleStatus,
+    link_stats,
+    vehicle_stats,
+    vehicle_status,
+)
 from fcdapf_mav.emulator.vehicle import EmulatedVehicle
 
 log = logging.getLogger(__name__)
@@ -55,61 +62,6 @@ MAX_WAIT_S = 0.05
 FLAVOURS: dict[str, type[Flavour]] = {"px4": Px4Flavour, "ardupilot": ArduPilotFlavour}
 
 T = TypeVar("T")
-
-
-@dataclass(frozen=True)
-class VehicleStatus:
-    """A consistent copy of one vehicle's state (read under the scheduler lock)."""
-
-    sysid: int
-    t_s: float
-    mode: str
-    custom_mode: int
-    armed: bool
-    landed: bool
-    failsafe: bool
-    behaviour: str
-    pos_ned_m: tuple[float, float, float]
-    vel_ned_m_s: tuple[float, float, float]
-    yaw_rad: float
-    battery_pct: int
-    last_setpoint_t_s: float
-    """Vehicle time of the last accepted setpoint (-inf: none yet)."""
-    counters: dict[str, int]
-    signing: dict[str, int] | None = None
-    """Incoming-signature outcomes (good, bad_signature, unsigned_rejected, unsigned_allowed,
-    replayed); None while signing is off."""
-    partners: tuple[tuple[str, int] | None, ...] = ()
-    """Where each UDP link sends (its telemetry partner once learnt); None for TCP links."""
-
-
-@dataclass
-class EmulatorStats:
-    """Scheduler, link and vehicle counters (cumulative since ``start``)."""
-
-    vehicle_time_s: float
-    wall_time_s: float
-    ticks: int
-    passes: int
-    lag_resets: int
-    links: list[dict[str, Any]] = field(default_factory=list)
-    vehicles: list[dict[str, Any]] = field(default_factory=list)
-
-    @property
-    def speed_ratio(self) -> float:
-        """Vehicle time over wall time since start."""
-        return self.vehicle_time_s / self.wall_time_s if self.wall_time_s > 0 else 0.0
-
-    def dropped(self) -> int:
-        """Everything dropped on input: bad frames, unknown/unhandled, signing rejects."""
-        total = 0
-        for link in self.links:
-            p = link["parse"]
-            total += p["bad_crc"] + p["bad_header"] + p["unknown_msgid"] + p["truncated"]
-        for v in self.vehicles:
-            c = v["counters"]
-            total += c["rx_malformed"] + c["rx_signing_rejected"] + c["rx_unhandled"]
-        return total
 
 
 class Emulator:
@@ -301,13 +253,13 @@ class Emulator:
         """(link name, pymavlink connection string) of every link of vehicle ``i``."""
         out = []
         for spec_link in self._vehicle_links(i):
-            out.append((spec_link.name, _client_string(spec_link, mavsdk=False)))
+            out.append((spec_link.name, client_string(spec_link, mavsdk=False)))
         return out
 
     def mavsdk_urls(self) -> list[str]:
         """MAVSDK connection URL of each vehicle's first link (``udpin://127.0.0.1:14540``)."""
         return [
-            _client_string(self._vehicle_links(i)[0], mavsdk=True)
+            client_string(self._vehicle_links(i)[0], mavsdk=True)
             for i in range(self.config.n_vehicles)
         ]
 
@@ -319,55 +271,13 @@ class Emulator:
     def vehicle_status(self, i: int) -> VehicleStatus:
         """A consistent copy of vehicle ``i``'s state."""
         with self.lock:
-            v = self.vehicles[i]
-            x = v.fleet.state[0]
-            snap = v.snapshot()
-            return VehicleStatus(
-                sysid=v.sysid,
-                t_s=v.t_s,
-                mode=v.mode.name,
-                custom_mode=v.mode.custom_mode,
-                armed=v.armed,
-                landed=v.landed,
-                failsafe=v.failsafe,
-                behaviour=v.behaviour.name,
-                pos_ned_m=(float(x[0]), float(x[1]), float(x[2])),
-                vel_ned_m_s=(float(x[6]), float(x[7]), float(x[8])),
-                yaw_rad=float(x[5]),
-                battery_pct=snap.batt_remaining_pct,
-                last_setpoint_t_s=v.setpoint_t,
-                counters=asdict(v.counters),
-                signing=None if v.signing is None else asdict(v.signing.counters),
-                partners=tuple(link.partner for link in v.links),
-            )
+            return vehicle_status(self.vehicles[i])
 
     def stats(self) -> EmulatorStats:
         """Counters of the scheduler, every link and every vehicle."""
         with self.lock:
-            links = []
-            for link, v in self._links:
-                entry: dict[str, Any] = {
-                    "vehicle": v.sysid,
-                    "name": link.name,
-                    "local": link.local_address(),
-                    **asdict(link.counters),
-                    "parse": asdict(link.parse),
-                }
-                if isinstance(link, TcpServerLink):
-                    entry["clients"] = link.n_clients
-                else:
-                    entry["partner"] = link.partner
-                    entry["partner_locked"] = getattr(link, "partner_locked", False)
-                links.append(entry)
-            vehicles = []
-            for v in self.vehicles:
-                vehicles.append(
-                    {
-                        "sysid": v.sysid,
-                        "counters": asdict(v.counters),
-                        "signing": None if v.signing is None else asdict(v.signing.counters),
-                    }
-                )
+            links = [link_stats(link, v) for link, v in self._links]
+            vehicles = [vehicle_stats(v) for v in self.vehicles]
             wall = time.perf_counter() - self._wall_start if self._wall_start else 0.0
             return EmulatorStats(
                 vehicle_time_s=self.time_s,
@@ -525,13 +435,4 @@ def _failed_vehicles(fleet: Fleet, exc: NonFiniteStateError) -> list[int]:
     return [int(i) for i in np.flatnonzero(bad)]
 
 
-def _client_string(link: Link, mavsdk: bool) -> str:
-    """The address a client uses to talk to ``link``."""
-    if isinstance(link, UdpLink):
-        host, port = link.spec.remote or link.local_address()
-        return f"udpin://{host}:{port}" if mavsdk else f"udpin:{host}:{port}"
-    host, port = link.local_address()
-    return f"tcpout://{host}:{port}" if mavsdk else f"tcp:{host}:{port}"
-
-
-__all__ = ["FLAVOURS", "Emulator", "EmulatorStats", "VehicleStatus"]
+__all__ = ["FLAVOURS", "Emulator"]

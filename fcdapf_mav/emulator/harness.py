@@ -19,7 +19,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from fcdapf_mav.emulator.config import EmulatorConfig
-from fcdapf_mav.emulator.emulator import Emulator, VehicleStatus
+from fcdapf_mav.emulator.emulator import Emulator
+from fcdapf_mav.emulator.status import VehicleStatus
 
 
 def free_udp_ports(n: int, host: str = "127.0.0.1") -> list[int]:

@@ -392,4 +392,21 @@ def make_link(spec: LinkSpec) -> Link:
     raise ValueError(f"link kind {spec.kind!r}: expected 'udp' or 'tcp_server'")
 
 
-__all__ = ["MAX_DATAGRAM", "Link", "LinkCounters", "TcpServerLink", "UdpLink", "make_link"]
+def client_string(link: Link, mavsdk: bool) -> str:
+    """The address a client uses to talk to ``link``."""
+    if isinstance(link, UdpLink):
+        host, port = link.spec.remote or link.local_address()
+        return f"udpin://{host}:{port}" if mavsdk else f"udpin:{host}:{port}"
+    host, port = link.local_address()
+    return f"tcpout://{host}:{port}" if mavsdk else f"tcp:{host}:{port}"
+
+
+__all__ = [
+    "MAX_DATAGRAM",
+    "Link",
+    "LinkCounters",
+    "TcpServerLink",
+    "UdpLink",
+    "client_string",
+    "make_link",
+]
