@@ -1,8 +1,28 @@
 """MAVLink 2 on the wire: framing, a hostile-input-proof frame splitter, payload packing, signing.
 
-This is the only module that touches bytes. Message definitions (ids, CRC extras, field order) come
-from pymavlink's generated ``ardupilotmega`` dialect (a superset of ``common``), so the emulator and
-its clients agree by construction. The frame layout (MAVLink 2 serialisation spec):
+This is the only module that touches bytes. What comes from pymavlink and what is the emulator's
+own, on purpose:
+
+- **From pymavlink's generated ``ardupilotmega`` dialect** (a superset of ``common``): the message
+  definitions only, i.e. each message's id, CRC_EXTRA, field order on the wire (``orders``,
+  ``lengths``) and ``struct`` layout (``unpacker``); and ``decode_frame``, which hands a frame that
+  already passed the checks here to pymavlink's decoder.
+- **The emulator's own**: the frame header and MAVLink 2 trailing-zero truncation
+  (``frame_v2``), the splitter and its length / flag / CRC checks (``FrameParser``), the
+  CRC-16/MCRF4XX (``fastcrc`` or the fallback below), and signing (``SigningState``: signature
+  block, SHA-256 prefix, replay window, the signature compared in constant time with
+  ``hmac.compare_digest``). The protocol numbers the vehicle uses (MAV_RESULT, mode flags,
+  capabilities in ``flavour.py``, command ids in ``commands.py``, flight-mode tables in
+  ``modes.py``, frames in ``setpoints.py``, sensor bits in ``telemetry.py``) are written by hand
+  there for the same reason.
+
+Keeping these independent of pymavlink makes the emulator a second implementation that the
+ground station (which uses pymavlink) is tested against, rather than pymavlink talking to itself.
+They are cross-checked against pymavlink by ``tests/emulator/test_codec_matches_pymavlink.py``
+(every message type the emulator sends, byte for byte, unsigned and signed, and decoded back) and
+``tests/emulator/test_tables_match_pymavlink.py`` (the hand-written numbers and mode tables).
+
+The frame layout (MAVLink 2 serialisation spec):
 
     STX 0xFD | len | incompat | compat | seq | sysid | compid | msgid (3 bytes LE) | payload | CRC16
     [+ signature: link_id (1) | timestamp (6, 10 us since 2015-01-01) | SHA-256 prefix (6)]

@@ -1,5 +1,9 @@
 """MAVLink commands (COMMAND_LONG / COMMAND_INT) of an emulated vehicle: what each does, and the
 result its COMMAND_ACK carries. Flavour differences come from the vehicle's ``Flavour``.
+
+The MAV_CMD ids below are the emulator's own on purpose (an implementation independent of the
+ground station's pymavlink, see ``codec.py``); ``tests/emulator/test_tables_match_pymavlink.py``
+checks them against pymavlink.
 """
 
 from __future__ import annotations

@@ -3,6 +3,11 @@
 ``EmulatedVehicle`` (vehicle.py) owns everything both autopilots do alike (arming rules, commands,
 parameters, telemetry, signing); a ``Flavour`` answers the questions where they differ. A new
 autopilot is a new file implementing this class, not a new ``if`` in the vehicle.
+
+The MAV_RESULT, MAV_MODE_FLAG and MAV_PROTOCOL_CAPABILITY numbers below are written by hand on
+purpose, not imported from pymavlink: the emulator is an independent implementation that the
+ground station is tested against (see ``codec.py``);
+``tests/emulator/test_tables_match_pymavlink.py`` checks them against pymavlink.
 """
 
 from __future__ import annotations

@@ -4,6 +4,11 @@ PX4: ``custom_mode = main << 16 | sub << 24`` (``commander/px4_custom_mode.h``).
 ``custom_mode`` is the mode number (``ArduCopter/mode.h``). Each mode maps to a ``ModeKind``, the
 controller behaviour that runs it; modes whose kind is ``None`` cannot run here (they need RC
 sticks or a mission) and are refused as the real autopilot refuses a mode it cannot enter.
+
+These tables are the emulator's own on purpose, taken from the autopilots' sources rather than
+from pymavlink, so that the ground station's pymavlink mode handling is tested against an
+independent implementation (see ``codec.py``); ``tests/emulator/test_tables_match_pymavlink.py``
+checks them against pymavlink's ``COPTER_MODE`` enum and ``mavutil.px4_map``.
 """
 
 from __future__ import annotations
