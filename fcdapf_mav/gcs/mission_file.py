@@ -54,7 +54,7 @@ from fcdapf_mav.fileformat.limits import (
     MAX_VEHICLES,
 )
 from fcdapf_mav.gcs.links.base import BACKENDS, DEFAULT_TELEMETRY_HZ
-from fcdapf_mav.gcs.links.codec import message_id
+from fcdapf_mav.gcs.links.codec import MAV_COMP_ID_MISSIONPLANNER, message_id
 from fcdapf_mav.gcs.links.endpoint import (
     EXPECTED_FORMS,
     Connection,
@@ -255,7 +255,7 @@ class GcsSection(FileModel):
     """``gcs``: the ground station's own MAVLink ids."""
 
     sysid: Annotated[int, Strict(), Field(ge=1, le=255)] = 255
-    compid: Byte = 190
+    compid: Byte = MAV_COMP_ID_MISSIONPLANNER
 
 
 class EmulatorSection(FileModel):

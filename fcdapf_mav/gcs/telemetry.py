@@ -19,6 +19,8 @@ logger = logging.getLogger(__name__)
 
 # SYS_STATUS sensor bits and ArduPilot's EKF_STATUS_REPORT flags: pymavlink's enums
 SENSOR_GPS = mavlink2.MAV_SYS_STATUS_SENSOR_GPS
+GPS_FIX_TYPE_3D_FIX = mavlink2.GPS_FIX_TYPE_3D_FIX
+"""The least GPS_RAW_INT.fix_type a vehicle needs to be armable here (3D fix)."""
 SENSOR_PREARM_CHECK = mavlink2.MAV_SYS_STATUS_PREARM_CHECK
 EKF_CONST_POS_MODE = mavlink2.EKF_CONST_POS_MODE
 EKF_UNINITIALIZED = mavlink2.EKF_UNINITIALIZED
@@ -137,7 +139,10 @@ def decode_into(
     """Fold one message from the vehicle into its state; None if the message is irrelevant."""
     mtype = msg.get_type()
     if mtype == "HEARTBEAT":
-        if msg.get_srcComponent() != 1 or msg.type == mavlink2.MAV_TYPE_GCS:
+        if (
+            msg.get_srcComponent() != mavlink2.MAV_COMP_ID_AUTOPILOT1
+            or msg.type == mavlink2.MAV_TYPE_GCS
+        ):
             return None
         return s.with_(
             autopilot=msg.autopilot,

@@ -38,7 +38,7 @@ class TrafficLink:
         clock: Clock,
         tlog: TlogWriter | None = None,
         gcs_sysid: int = 255,
-        gcs_compid: int = 190,
+        gcs_compid: int = codec.MAV_COMP_ID_MISSIONPLANNER,
     ) -> None:
         self.connection = connection
         self.clock = clock

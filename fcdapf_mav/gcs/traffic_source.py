@@ -24,18 +24,23 @@ import sys
 import threading
 import time
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING
 
 from fcdapf_mav.gcs.links import codec
 from fcdapf_mav.gcs.links.endpoint import EndpointError
+from fcdapf_mav.geo import GeoPoint
 from fcdapf_mav.logs.context import PLANNING_START_TEXT
+
+if TYPE_CHECKING:  # the emulator and the mission reader stay unimported until a source is built
+    from fcdapf_mav.emulator.traffic import TrafficSpec
+    from fcdapf_mav.gcs.mission import Mission
 
 logger = logging.getLogger(__name__)
 
 RATE_HZ = 2.0
 """Reports per obstacle per second of vehicle time (an ADS-B receiver: about 1-2 Hz)."""
 RECEIVER_SYSID = 200
-MAV_COMP_ID_ADSB = 156
+MAV_COMP_ID_ADSB = codec.MAV_COMP_ID_ADSB
 
 
 class TrafficSource:
@@ -43,8 +48,8 @@ class TrafficSource:
 
     def __init__(
         self,
-        specs: Sequence[Any],
-        home: Any,
+        specs: Sequence[TrafficSpec],
+        home: GeoPoint,
         host: str,
         port: int,
         speedup: float = 1.0,
@@ -142,7 +147,7 @@ class TrafficSource:
             sock.close()
 
 
-def source_for(mission: Any, speedup: float, start_now: bool = False) -> TrafficSource:
+def source_for(mission: Mission, speedup: float, start_now: bool = False) -> TrafficSource:
     """The source playing ``mission``'s moving obstacles to its ``traffic`` connection.
 
     Raises:

@@ -6,7 +6,13 @@ from pymavlink import mavutil
 
 from fcdapf_mav.gcs.dialects.base import ModeRequest, register
 from fcdapf_mav.gcs.links.codec import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-from fcdapf_mav.gcs.telemetry import VehicleState, ekf_ok, prearm_ok
+from fcdapf_mav.gcs.telemetry import (
+    GPS_FIX_TYPE_3D_FIX,
+    SENSOR_PREARM_CHECK,
+    VehicleState,
+    ekf_ok,
+    prearm_ok,
+)
 
 _COPTER = mavutil.mode_mapping_byname(mavutil.mavlink.MAV_TYPE_QUADROTOR)
 GUIDED = _COPTER["GUIDED"]
@@ -40,12 +46,12 @@ class ArduPilotDialect:
     def armable_reason(self, s: VehicleState) -> str:
         if not s.has_position:
             return "no local position estimate (LOCAL_POSITION_NED)"
-        if s.gps_fix_type < 3:
-            return f"GPS fix type {s.gps_fix_type} < 3 (3D fix)"
+        if s.gps_fix_type < GPS_FIX_TYPE_3D_FIX:
+            return f"GPS fix type {s.gps_fix_type} < {GPS_FIX_TYPE_3D_FIX} (3D fix)"
         if not ekf_ok(s):
             return f"EKF_STATUS_REPORT flags 0x{max(s.ekf_flags, 0):04x} lack position/velocity"
         if not prearm_ok(s):
-            return "SYS_STATUS pre-arm check (0x10000000) not healthy"
+            return f"SYS_STATUS pre-arm check (0x{SENSOR_PREARM_CHECK:08x}) not healthy"
         return ""
 
     def takeoff_params(self, alt_m: float, s: VehicleState) -> tuple[float, ...]:

@@ -8,7 +8,12 @@ from pymavlink import mavutil
 
 from fcdapf_mav.gcs.dialects.base import ModeRequest, register
 from fcdapf_mav.gcs.links.codec import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-from fcdapf_mav.gcs.telemetry import VehicleState, prearm_ok
+from fcdapf_mav.gcs.telemetry import (
+    GPS_FIX_TYPE_3D_FIX,
+    SENSOR_PREARM_CHECK,
+    VehicleState,
+    prearm_ok,
+)
 
 OFFBOARD = mavutil.PX4_CUSTOM_MAIN_MODE_OFFBOARD
 AUTO = mavutil.PX4_CUSTOM_MAIN_MODE_AUTO
@@ -44,10 +49,10 @@ class Px4Dialect:
     def armable_reason(self, s: VehicleState) -> str:
         if not s.has_position:
             return "no local position estimate (LOCAL_POSITION_NED)"
-        if s.gps_fix_type < 3:
-            return f"GPS fix type {s.gps_fix_type} < 3 (3D fix)"
+        if s.gps_fix_type < GPS_FIX_TYPE_3D_FIX:
+            return f"GPS fix type {s.gps_fix_type} < {GPS_FIX_TYPE_3D_FIX} (3D fix)"
         if not prearm_ok(s):
-            return "SYS_STATUS pre-arm check (0x10000000) not healthy"
+            return f"SYS_STATUS pre-arm check (0x{SENSOR_PREARM_CHECK:08x}) not healthy"
         return ""
 
     def takeoff_params(self, alt_m: float, s: VehicleState) -> tuple[float, ...]:

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from fcdapf_mav.gcs.clock import Clock
 from fcdapf_mav.gcs.safety import SetpointGuard
@@ -65,7 +66,7 @@ class LinkConfig:
     dialect: str = "auto"
     """'auto' (from the heartbeat), 'px4' or 'ardupilot'."""
     gcs_sysid: int = 255
-    gcs_compid: int = 190
+    gcs_compid: int = mavlink2.MAV_COMP_ID_MISSIONPLANNER
     heartbeat_hz: float = 1.0
     setpoint_hz: float = 20.0
     link_loss_s: float = 3.0

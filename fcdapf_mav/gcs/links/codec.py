@@ -18,6 +18,10 @@ if TYPE_CHECKING:
 
 # protocol numbers: pymavlink's tables, never typed in (the emulator keeps its own on purpose)
 MAV_TYPE_GCS = mavlink2.MAV_TYPE_GCS
+MAV_COMP_ID_AUTOPILOT1 = mavlink2.MAV_COMP_ID_AUTOPILOT1
+MAV_COMP_ID_MISSIONPLANNER = mavlink2.MAV_COMP_ID_MISSIONPLANNER
+"""The ground station's component id (190), as QGroundControl and Mission Planner send."""
+MAV_COMP_ID_ADSB = mavlink2.MAV_COMP_ID_ADSB
 MAV_AUTOPILOT_INVALID = mavlink2.MAV_AUTOPILOT_INVALID
 MAV_STATE_ACTIVE = mavlink2.MAV_STATE_ACTIVE
 MAV_FRAME_LOCAL_NED = mavlink2.MAV_FRAME_LOCAL_NED

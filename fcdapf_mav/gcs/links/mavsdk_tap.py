@@ -22,7 +22,7 @@ from mavsdk.plugins.mavlink_direct import MavlinkDirectError, MavlinkMessage
 
 from fcdapf_mav.gcs.links import codec
 from fcdapf_mav.gcs.links.flight_waits import FlightWaits
-from fcdapf_mav.logs.mavmodes import MAV_TYPE_GCS
+from fcdapf_mav.logs.mavmodes import MAV_COMP_ID_AUTOPILOT1, MAV_TYPE_GCS
 
 logger = logging.getLogger(__name__)
 
@@ -113,7 +113,9 @@ class MavsdkTap(FlightWaits):
             return
         mtype = msg.get_type()
         src, comp = msg.get_srcSystem(), msg.get_srcComponent()
-        is_autopilot_hb = mtype == "HEARTBEAT" and comp == 1 and msg.type != MAV_TYPE_GCS
+        is_autopilot_hb = (
+            mtype == "HEARTBEAT" and comp == MAV_COMP_ID_AUTOPILOT1 and msg.type != MAV_TYPE_GCS
+        )
         if mtype == "LOCAL_POSITION_NED":
             recent = self._boot_ms_of
             recent[(msg.x, msg.y, msg.z)] = int(msg.time_boot_ms)

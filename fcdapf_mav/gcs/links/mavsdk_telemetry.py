@@ -26,7 +26,7 @@ from fcdapf_mav.gcs.dialects.px4 import px4_custom_mode
 from fcdapf_mav.gcs.errors import CommandRefused, GcsError, LinkError
 from fcdapf_mav.gcs.links import codec
 from fcdapf_mav.gcs.links.mavsdk_tap import MavsdkTap
-from fcdapf_mav.gcs.telemetry import SENSOR_GPS, SENSOR_PREARM_CHECK
+from fcdapf_mav.gcs.telemetry import GPS_FIX_TYPE_3D_FIX, SENSOR_GPS, SENSOR_PREARM_CHECK
 from fcdapf_mav.logs.mavmodes import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED
 
 logger = logging.getLogger(__name__)
@@ -194,8 +194,8 @@ class MavsdkTelemetry(MavsdkTap):
             return "MAVSDK health: " + ", ".join(f"{f} False" for f in missing)
         if not s.has_position:
             return "no local position from MAVSDK (position_velocity_ned)"
-        if s.gps_fix_type < 3:
-            return f"GPS fix type {s.gps_fix_type} < 3 (3D fix)"
+        if s.gps_fix_type < GPS_FIX_TYPE_3D_FIX:
+            return f"GPS fix type {s.gps_fix_type} < {GPS_FIX_TYPE_3D_FIX} (3D fix)"
         return ""
 
     def request_telemetry(self) -> None:

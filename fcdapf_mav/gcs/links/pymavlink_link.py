@@ -87,7 +87,11 @@ class PymavlinkLink(FlightWaits):
             return
         mtype = msg.get_type()
         src = msg.get_srcSystem()
-        if mtype == "HEARTBEAT" and self.dialect is None and msg.get_srcComponent() == 1:
+        if (
+            mtype == "HEARTBEAT"
+            and self.dialect is None
+            and msg.get_srcComponent() == codec.MAV_COMP_ID_AUTOPILOT1
+        ):
             # the dialect first: waiters on the state read it as soon as the state changes
             self.dialect = dialect_for(msg.autopilot)
         with self._cond:

@@ -303,7 +303,7 @@ class Receiver:
     def _is_vehicle_heartbeat(self, msg: Any) -> bool:
         return (
             msg.get_type() == "HEARTBEAT"
-            and msg.get_srcComponent() == 1
+            and msg.get_srcComponent() == mavlink2.MAV_COMP_ID_AUTOPILOT1
             and msg.type != MAV_TYPE_GCS
             and (self.sysid is None or msg.get_srcSystem() == self.sysid)
         )
