@@ -16,6 +16,8 @@ import math
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
 from fcdapf_mav.relay.addresses import Address, format_address
 from fcdapf_mav.relay.faults import TO_GCS
 from fcdapf_mav.relay.frames import (
@@ -130,7 +132,11 @@ class Forwarder:
             if ch.kind != FRAME:
                 continue
             if ch.msgid == HEARTBEAT_ID:
-                if link.vehicle_sysid is None and ch.compid == 1 and ch.crc_ok(data):
+                if (
+                    link.vehicle_sysid is None
+                    and ch.compid == mavlink2.MAV_COMP_ID_AUTOPILOT1
+                    and ch.crc_ok(data)
+                ):
                     link.vehicle_sysid = ch.sysid
                     self._emit("vehicle_sysid", link, sysid=ch.sysid)
             elif ch.msgid in TIME_BOOT_OFFSETS:

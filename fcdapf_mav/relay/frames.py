@@ -7,49 +7,38 @@ the next start marker) and a truncated tail (a header whose length runs past the
 chunks gives back the datagram byte for byte, so a relay that applies no fault is transparent.
 
 The CRC (CRC-16/MCRF4XX with the message's CRC_EXTRA) is checked only on demand: it decides
-whether a frame may teach the relay the vehicle's system id or time. It is computed with
-``binascii.crc_hqx`` on bit-reversed bytes (MCRF4XX is the reflected form of that CRC), which
-keeps the relay's per-frame cost in C.
+whether a frame may teach the relay the vehicle's system id or time.
+
+The frame layout, the header walk and the CRC are :mod:`fcdapf_mav.mavframe`'s (pymavlink's
+constants and checksum), shared with the ground station's receiver; the relay keeps no wire table
+of its own.
 """
 
 from __future__ import annotations
 
-import binascii
 import re
 import struct
 
 from pymavlink.dialects.v20 import ardupilotmega as _dialect
 
+from fcdapf_mav.mavframe import (
+    CHECKSUM_LEN,
+    HEADER_V1,
+    HEADER_V2,
+    MAGIC_V1,
+    MAGIC_V2,
+    crc16_mcrf4xx,
+    frame_length,
+    header_fields,
+    next_magic,
+)
 from fcdapf_mav.relay.errors import RelayConfigError
-
-# frame layout, as pymavlink writes it (the relay keeps no wire table of its own)
-MAGIC_V1 = _dialect.PROTOCOL_MARKER_V1
-MAGIC_V2 = _dialect.PROTOCOL_MARKER_V2
-HEADER_V1 = _dialect.HEADER_LEN_V1
-HEADER_V2 = _dialect.HEADER_LEN_V2
-SIGNATURE_LEN = _dialect.MAVLINK_SIGNATURE_BLOCK_LEN
-IFLAG_SIGNED = _dialect.MAVLINK_IFLAG_SIGNED
 
 FRAME = 0
 JUNK = 1
 TRUNCATED = 2
 JUNK_NAME = "<junk>"
 TRUNCATED_NAME = "<truncated>"
-
-_REV8 = bytes(int(f"{i:08b}"[::-1], 2) for i in range(256))
-
-
-def _rev16(x: int) -> int:
-    return (_REV8[x & 0xFF] << 8) | _REV8[x >> 8]
-
-
-def crc16_mcrf4xx(data: bytes, extra: int | None = None) -> int:
-    """MAVLink's CRC of ``data`` (then the CRC_EXTRA byte if given)."""
-    crc = binascii.crc_hqx(data.translate(_REV8), 0xFFFF)
-    if extra is not None:
-        crc = binascii.crc_hqx(bytes((_REV8[extra],)), crc)
-    return _rev16(crc)
-
 
 NAMES: dict[int, str] = {i: c.msgname for i, c in _dialect.mavlink_map.items()}
 """Message id → name (common + ardupilotmega, which includes everything PX4 sends)."""
@@ -149,15 +138,7 @@ class Chunk:
         if where == "header":
             return self.start, self.start + self.header_len
         body = self.start + self.header_len
-        return body, body + self.payload_len + 2
-
-
-def _next_magic(data: bytes, i: int) -> int:
-    a = data.find(b"\xfd", i)
-    b = data.find(b"\xfe", i)
-    if a < 0:
-        return b if b >= 0 else len(data)
-    return a if b < 0 or a < b else b
+        return body, body + self.payload_len + CHECKSUM_LEN
 
 
 def split(data: bytes) -> list[Chunk]:
@@ -167,35 +148,22 @@ def split(data: bytes) -> list[Chunk]:
     i = 0
     while i < n:
         b = data[i]
-        if b == MAGIC_V2:
-            if i + HEADER_V2 > n:
-                out.append(Chunk(TRUNCATED, i, n))
-                break
-            plen = data[i + 1]
-            total = HEADER_V2 + plen + 2 + (SIGNATURE_LEN if data[i + 2] & IFLAG_SIGNED else 0)
-            if i + total > n:
-                out.append(Chunk(TRUNCATED, i, n))
-                break
-            msgid = data[i + 7] | (data[i + 8] << 8) | (data[i + 9] << 16)
-            out.append(Chunk(FRAME, i, i + total, msgid, data[i + 5], data[i + 6], HEADER_V2, plen))
-            i += total
-        elif b == MAGIC_V1:
-            if i + HEADER_V1 > n:
-                out.append(Chunk(TRUNCATED, i, n))
-                break
-            plen = data[i + 1]
-            total = HEADER_V1 + plen + 2
-            if i + total > n:
-                out.append(Chunk(TRUNCATED, i, n))
-                break
-            out.append(
-                Chunk(FRAME, i, i + total, data[i + 5], data[i + 3], data[i + 4], HEADER_V1, plen)
-            )
-            i += total
-        else:
-            j = _next_magic(data, i + 1)
+        if b != MAGIC_V2 and b != MAGIC_V1:
+            j = next_magic(data, i + 1)
             out.append(Chunk(JUNK, i, j))
             i = j
+            continue
+        header = HEADER_V2 if b == MAGIC_V2 else HEADER_V1
+        if i + header > n:  # a header cut short: the rest is a truncated tail
+            out.append(Chunk(TRUNCATED, i, n))
+            break
+        total = frame_length(data, i)
+        if i + total > n:
+            out.append(Chunk(TRUNCATED, i, n))
+            break
+        _, sysid, compid, msgid = header_fields(data, i)
+        out.append(Chunk(FRAME, i, i + total, msgid, sysid, compid, header, data[i + 1]))
+        i += total
     return out
 
 

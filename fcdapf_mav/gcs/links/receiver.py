@@ -35,15 +35,17 @@ from typing import Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from fcdapf_mav.gcs.links.wire import Address
+from fcdapf_mav.mavframe import (
+    IFLAG_SIGNED,
+    MAGIC_V1,
+    MAGIC_V2,
+    frame_length,
+    header_fields,
+    next_magic,
+)
 
 logger = logging.getLogger(__name__)
 
-MAGIC_V1 = mavlink2.PROTOCOL_MARKER_V1
-MAGIC_V2 = mavlink2.PROTOCOL_MARKER_V2
-HEADER_V1 = mavlink2.HEADER_LEN_V1
-HEADER_V2 = mavlink2.HEADER_LEN_V2
-SIGNATURE_LEN = mavlink2.MAVLINK_SIGNATURE_BLOCK_LEN
-IFLAG_SIGNED = mavlink2.MAVLINK_IFLAG_SIGNED
 MAV_TYPE_GCS = mavlink2.MAV_TYPE_GCS
 MAX_CANDIDATES = 16
 """Senders parsed at once before the vehicle's address is locked (least recent dropped)."""
@@ -83,19 +85,6 @@ class RxCounters:
         return {f.name: int(getattr(self, f.name)) for f in fields(self)}
 
 
-def frame_length(buf: bytes | bytearray, i: int) -> int:
-    """Length of the frame starting at ``buf[i]`` (a magic byte), or 0 if the header is short."""
-    magic = buf[i]
-    if magic == MAGIC_V2:
-        if len(buf) - i < 3:
-            return 0
-        n = HEADER_V2 + buf[i + 1] + 2
-        return n + SIGNATURE_LEN if buf[i + 2] & IFLAG_SIGNED else n
-    if len(buf) - i < 2:
-        return 0
-    return HEADER_V1 + buf[i + 1] + 2
-
-
 class RawFrame:
     """A frame from the vehicle passed on undecoded: its bytes and header fields.
 
@@ -107,11 +96,7 @@ class RawFrame:
 
     def __init__(self, raw: bytes) -> None:
         self.raw = raw
-        if raw[0] == MAGIC_V2:
-            self.seq, self.src, self.comp = raw[4], raw[5], raw[6]
-            self.msgid = raw[7] | raw[8] << 8 | raw[9] << 16
-        else:
-            self.seq, self.src, self.comp, self.msgid = raw[2], raw[3], raw[4], raw[5]
+        self.seq, self.src, self.comp, self.msgid = header_fields(raw, 0)
 
     def get_type(self) -> str:
         cls = mavlink2.mavlink_map.get(self.msgid)
@@ -228,10 +213,8 @@ class Receiver:
         out: list[bytes] = []
         i, n, misses = 0, len(buf), 0
         while i < n:
-            if buf[i] not in (MAGIC_V1, MAGIC_V2):
-                j = i + 1
-                while j < n and buf[j] not in (MAGIC_V1, MAGIC_V2):
-                    j += 1
+            if buf[i] != MAGIC_V2 and buf[i] != MAGIC_V1:
+                j = next_magic(buf, i + 1)
                 c.garbage_bytes += j - i
                 i = j
                 continue
