@@ -129,7 +129,7 @@ def command_long(
 ) -> object:
     """COMMAND_LONG to component 1 of ``target``; ``params`` are the 7 params (NaN allowed)."""
     p = tuple(params) + (0.0,) * (7 - len(params))
-    return mav.command_long_encode(target, 1, command, confirmation, *p[:7])
+    return mav.command_long_encode(target, MAV_COMP_ID_AUTOPILOT1, command, confirmation, *p[:7])
 
 
 def position_target(
@@ -154,7 +154,7 @@ def position_target(
     return mav.set_position_target_local_ned_encode(
         time_boot_ms & 0xFFFFFFFF,
         target,
-        1,
+        MAV_COMP_ID_AUTOPILOT1,
         MAV_FRAME_LOCAL_NED,
         mask,
         n,
@@ -171,7 +171,9 @@ def position_target(
 
 def param_set(mav: mavlink2.MAVLink, target: int, name: str, value: float) -> object:
     """PARAM_SET of a REAL32 parameter."""
-    return mav.param_set_encode(target, 1, name.encode(), float(value), MAV_PARAM_TYPE_REAL32)
+    return mav.param_set_encode(
+        target, MAV_COMP_ID_AUTOPILOT1, name.encode(), float(value), MAV_PARAM_TYPE_REAL32
+    )
 
 
 def status_text(mav: mavlink2.MAVLink, text: str) -> object:
@@ -190,4 +192,4 @@ def param_name(msg: object) -> str:
 def request_data_stream(mav: mavlink2.MAVLink, target: int, stream_id: int, hz: float) -> object:
     """REQUEST_DATA_STREAM: start stream group ``stream_id`` at ``hz`` (ArduPilot's SRn_ groups)."""
     rate = max(1, min(round(hz), 0xFFFF))
-    return mav.request_data_stream_encode(target, 1, stream_id, rate, 1)
+    return mav.request_data_stream_encode(target, MAV_COMP_ID_AUTOPILOT1, stream_id, rate, 1)

@@ -225,7 +225,7 @@ class MavsdkTelemetry(MavsdkTap):
         params = (float(codec.message_id(name)), -1.0 if hz <= 0 else 1e6 / hz)
         fields: dict[str, Any] = {
             "target_system": self._sysid,
-            "target_component": 1,
+            "target_component": codec.MAV_COMP_ID_AUTOPILOT1,
             "command": codec.MAV_CMD_SET_MESSAGE_INTERVAL,
             "confirmation": 0,
         }
