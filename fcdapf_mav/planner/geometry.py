@@ -20,6 +20,13 @@ def clamp(x: np.ndarray | float, lo: np.ndarray | float, hi: np.ndarray | float)
     return np.minimum(np.maximum(x, lo), hi)
 
 
+def norm(v: np.ndarray) -> np.ndarray:
+    """Euclidean norm over the last axis: ``np.linalg.norm(v, axis=-1)``, computed the same way
+    (the square root of ``add.reduce`` of the squares) without its dispatch cost."""
+    v = np.asarray(v, dtype=np.float64)
+    return np.sqrt(np.add.reduce(v * v, axis=-1))
+
+
 def wrap_angle(angle_rad: np.ndarray | float) -> np.ndarray:
     """Wrap angles to ``[-pi, pi)`` (rad)."""
     return (np.asarray(angle_rad) + np.pi) % (2.0 * np.pi) - np.pi
@@ -37,7 +44,10 @@ def bearing(vec_ne: np.ndarray) -> np.ndarray:
 def unit_from_bearing(bearing_rad: np.ndarray | float) -> np.ndarray:
     """Unit north-east vectors ``(..., 2)`` for bearings ``(...)`` (rad, clockwise from north)."""
     b = np.asarray(bearing_rad, dtype=np.float64)
-    return np.stack([np.cos(b), np.sin(b)], axis=-1)
+    out = np.empty((*b.shape, 2))
+    out[..., 0] = np.cos(b)
+    out[..., 1] = np.sin(b)
+    return out
 
 
 def cross2(u: np.ndarray, v: np.ndarray) -> np.ndarray:

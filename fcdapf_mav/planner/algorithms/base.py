@@ -53,6 +53,7 @@ from fcdapf_mav.planner.fuzzy import FuzzySurface, default_surface
 from fcdapf_mav.planner.geometry import (
     bearing,
     clamp,
+    norm,
     segment_distance,
     unit_from_bearing,
     wrap_angle,
@@ -185,7 +186,7 @@ class GridPotentialPlanner(PotentialTerms, ABC):
 
         # Fuzzy navigation toward the chosen cell.
         desired = target - pos
-        desired_norm = np.linalg.norm(desired, axis=1)
+        desired_norm = norm(desired)
         desired_bearing = np.where(desired_norm > 1e-9, bearing(desired), self._psi)
         first = np.isnan(self._psi)
         goal_bearing = bearing(self.goals_ne_m - pos)
@@ -197,7 +198,7 @@ class GridPotentialPlanner(PotentialTerms, ABC):
         clearance = self._clearance(ctx, unit_from_bearing(desired_bearing))
         speed_frac, turn = self.surface.lookup(ctx.dist_goal, clearance, err)
         psi = wrap_angle(self._psi + turn)
-        reaction = np.linalg.norm(vel, axis=1) * p.planner_period_s
+        reaction = norm(vel) * p.planner_period_s
         room = np.maximum(np.minimum(clearance - reaction, ctx.dist_goal), 0.0)
         brake = np.sqrt(2.0 * p.brake_accel_m_s2 * room)
         speed = np.minimum(clamp(speed_frac, 0.0, 1.0) * p.cruise_speed_m_s, brake)
@@ -273,10 +274,10 @@ class GridPotentialPlanner(PotentialTerms, ABC):
         if m:
             seen = np.all(np.isfinite(moving), axis=1)
             mov = np.where(seen[:, None], moving, 0.0)
-            sd_pos = np.linalg.norm(pos[:, None, :] - mov[None], axis=-1) - world.moving.radii_m
+            sd_pos = norm(pos[:, None, :] - mov[None]) - world.moving.radii_m
             visible = seen[None, :] & (sd_pos <= world.sensor_range_m)
             diff = centres[:, :, None, :] - mov[None, None]
-            moving_sd = np.linalg.norm(diff, axis=-1) - self.moving_radii_infl_m
+            moving_sd = norm(diff) - self.moving_radii_infl_m
             moving_sd = np.where(visible[:, None, :], moving_sd, np.inf)
             moving_vel = np.zeros((m, 2))
             if self._prev_moving is not None and t_s > self._prev_t:
@@ -295,8 +296,8 @@ class GridPotentialPlanner(PotentialTerms, ABC):
             moving_vel = np.zeros((0, 2))
             moving_end = np.zeros((0, 2))
         nb, nb_mask = neighbours(pos, p.max_neighbours, p.neighbour_radius_m)
-        nb_dist = np.linalg.norm(centres[:, :, None, :] - pos[nb][:, None, :, :], axis=-1)
-        dist_goal = np.linalg.norm(pos - self.goals_ne_m, axis=1)
+        nb_dist = norm(centres[:, :, None, :] - pos[nb][:, None, :, :])
+        dist_goal = norm(pos - self.goals_ne_m)
         return TickContext(
             t_s=t_s,
             pos=pos,
@@ -346,19 +347,15 @@ class GridPotentialPlanner(PotentialTerms, ABC):
             c = np.minimum(c, np.where(use, sd0 - self.world.safety_radius_m, np.inf).min(axis=1))
         if ctx.moving_ne_m.shape[0]:
             mov1 = ctx.moving_ne_m + ctx.moving_vel_ne_m_s * tau
-            d0 = np.linalg.norm(ctx.pos[:, None, :] - ctx.moving_ne_m[None], axis=-1)
-            ahead = np.linalg.norm(probe[:, None, :] - mov1[None], axis=-1) < np.linalg.norm(
-                ctx.pos[:, None, :] - mov1[None], axis=-1
-            )
+            d0 = norm(ctx.pos[:, None, :] - ctx.moving_ne_m[None])
+            ahead = norm(probe[:, None, :] - mov1[None]) < norm(ctx.pos[:, None, :] - mov1[None])
             use = ctx.moving_visible & ahead
             c = np.minimum(c, np.where(use, d0 - self.moving_radii_infl_m, np.inf).min(axis=1))
         if ctx.nb.shape[1]:
             q0 = ctx.pos[ctx.nb]
             q1 = q0 + ctx.vel[ctx.nb] * tau
-            d0 = np.linalg.norm(q0 - ctx.pos[:, None, :], axis=-1)
-            ahead = np.linalg.norm(q1 - probe[:, None, :], axis=-1) < np.linalg.norm(
-                q1 - ctx.pos[:, None, :], axis=-1
-            )
+            d0 = norm(q0 - ctx.pos[:, None, :])
+            ahead = norm(q1 - probe[:, None, :]) < norm(q1 - ctx.pos[:, None, :])
             use = ctx.nb_mask & ahead
             c = np.minimum(c, np.where(use, d0 - p.min_separation_m, np.inf).min(axis=1))
         return np.where(np.isfinite(c), c, 1e9)
@@ -381,7 +378,7 @@ class GridPotentialPlanner(PotentialTerms, ABC):
                 d = np.where(ctx.moving_visible[i], d, np.inf).min(axis=1)
                 centres = centres[d >= grid.half_diagonal_m]
             if centres.size:
-                return centres[np.argmin(np.linalg.norm(centres - ctx.pos[i], axis=1))]
+                return centres[np.argmin(norm(centres - ctx.pos[i]))]
             if np.all(lo == 0) and np.all(hi == grid.shape):
                 return ctx.pos[i].copy()
             radius = radius * 2 + 1

@@ -37,7 +37,7 @@ from fcdapf_mav.planner.algorithms.base import GridPotentialPlanner
 from fcdapf_mav.planner.algorithms.contract import VehicleStatus
 from fcdapf_mav.planner.algorithms.registry import register
 from fcdapf_mav.planner.algorithms.window import CENTRE, WINDOW_OFFSETS, TickContext
-from fcdapf_mav.planner.geometry import bearing
+from fcdapf_mav.planner.geometry import bearing, norm
 
 DESCENT, APPROACH, FOLLOW = 0, 1, 2
 MOVING_INFLUENCE_M = 10.0
@@ -151,8 +151,8 @@ class FCDAPF(GridPotentialPlanner):
         ``MOVING_INFLUENCE_M`` of the vehicle's inflated-disc distance."""
         if ctx.moving_ne_m.shape[0] == 0:
             return np.zeros(self.n, dtype=bool)
-        moving = np.linalg.norm(ctx.moving_vel_ne_m_s, axis=1) > 0.2
-        d = np.linalg.norm(ctx.pos[:, None, :] - ctx.moving_ne_m[None], axis=-1)
+        moving = norm(ctx.moving_vel_ne_m_s) > 0.2
+        d = norm(ctx.pos[:, None, :] - ctx.moving_ne_m[None])
         close = d - self.moving_radii_infl_m < MOVING_INFLUENCE_M
         return np.any(close & moving[None, :] & ctx.moving_visible, axis=1)
 
