@@ -152,7 +152,7 @@ def formed_mask(
     elif vel_m_s is not None:
         _xy("vel_m_s", np.asarray(vel_m_s, dtype=np.float64), (*lead, n))
     if active is None:
-        return np.all(ok, axis=-1) & (n > 0)
+        return ok.all(axis=-1) & (n > 0)
     act = np.asarray(active)
     if act.dtype != np.bool_ or act.shape not in ((n,), (*lead, n)):
         raise FormationInputError(

@@ -255,7 +255,7 @@ class FuzzySurface:
         nodes of both outputs.
         """
         h = np.asarray(heading_error_rad, dtype=np.float64)
-        if np.any(np.abs(h) > PI):
+        if (np.abs(h) > PI).any():
             h = np.where(np.abs(h) > PI, (h + PI) % (2.0 * PI) - PI, h)
         base = 0
         weights = []

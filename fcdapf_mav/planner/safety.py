@@ -66,7 +66,7 @@ def enforce_safe_setpoints(
     """
     margin = _EDGE_MARGIN_CELLS * grid.cell_m
     sp = grid.clip(proposed_ne_m, margin)
-    clipped = np.any(sp != proposed_ne_m, axis=1)
+    clipped = (sp != proposed_ne_m).any(axis=1)
 
     def check(points: np.ndarray) -> np.ndarray:
         return is_safe(grid, known, points, moving_ne_m, radii_infl_m, visible)

@@ -128,9 +128,9 @@ class GridPotentialPlanner(PotentialTerms, ABC):
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         pos = np.asarray(pos_ne_m, dtype=np.float64)
         vel = np.asarray(vel_ne_m_s, dtype=np.float64)
-        if pos.shape != (self.n, 2) or not np.all(np.isfinite(pos)):
+        if pos.shape != (self.n, 2) or not np.isfinite(pos).all():
             raise PlannerInputError("pos_ne_m", pos_ne_m, f"a finite ({self.n}, 2) array")
-        if vel.shape != (self.n, 2) or not np.all(np.isfinite(vel)):
+        if vel.shape != (self.n, 2) or not np.isfinite(vel).all():
             raise PlannerInputError("vel_ne_m_s", vel_ne_m_s, f"a finite ({self.n}, 2) array")
         m = len(self.world.moving)
         if moving_ne_m is None:
@@ -272,7 +272,7 @@ class GridPotentialPlanner(PotentialTerms, ABC):
         blocked = self.known.occupied(cells)
         m = moving.shape[0]
         if m:
-            seen = np.all(np.isfinite(moving), axis=1)
+            seen = np.isfinite(moving).all(axis=1)
             mov = np.where(seen[:, None], moving, 0.0)
             sd_pos = norm(pos[:, None, :] - mov[None]) - world.moving.radii_m
             visible = seen[None, :] & (sd_pos <= world.sensor_range_m)
@@ -281,14 +281,14 @@ class GridPotentialPlanner(PotentialTerms, ABC):
             moving_sd = np.where(visible[:, None, :], moving_sd, np.inf)
             moving_vel = np.zeros((m, 2))
             if self._prev_moving is not None and t_s > self._prev_t:
-                both = seen & np.all(np.isfinite(self._prev_moving), axis=1)
+                both = seen & np.isfinite(self._prev_moving).all(axis=1)
                 est = (mov - np.nan_to_num(self._prev_moving)) / (t_s - self._prev_t)
                 moving_vel[both] = est[both]
             self._prev_moving, self._prev_t = moving.copy(), t_s
             moving_end = mov + moving_vel * self.corridor_horizon_s
             corridor_sd = segment_distance(centres, mov, moving_end) - self.moving_radii_infl_m
             corridor_sd = np.where(visible[:, None, :], corridor_sd, np.inf)
-            blocked = blocked | np.any(corridor_sd < grid.half_diagonal_m, axis=-1)
+            blocked = blocked | (corridor_sd < grid.half_diagonal_m).any(axis=-1)
             moving = mov
         else:
             visible = np.zeros((self.n, 0), dtype=bool)

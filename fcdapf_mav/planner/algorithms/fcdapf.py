@@ -154,7 +154,7 @@ class FCDAPF(GridPotentialPlanner):
         moving = norm(ctx.moving_vel_ne_m_s) > 0.2
         d = norm(ctx.pos[:, None, :] - ctx.moving_ne_m[None])
         close = d - self.moving_radii_infl_m < MOVING_INFLUENCE_M
-        return np.any(close & moving[None, :] & ctx.moving_visible, axis=1)
+        return (close & moving[None, :] & ctx.moving_visible).any(axis=1)
 
     def _decide(self, i: int, dir_free: np.ndarray, goal_dir: int) -> int:
         """Next window index (0..7, or CENTRE to hold) of escaping vehicle ``i``."""
