@@ -5,8 +5,8 @@ from __future__ import annotations
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from fcdapf_mav.gcs.links import codec
+from fcdapf_mav.gcs.links.link_io import DECODED_IDS
 from fcdapf_mav.gcs.links.receiver import RawFrame, Receiver
-from fcdapf_mav.gcs.links.transport import DECODED_IDS
 from fcdapf_mav.gcs.signing import Signing
 
 VEHICLE = ("127.0.0.1", 14580)

@@ -11,9 +11,12 @@ from __future__ import annotations
 
 from fcdapf_mav.gcs.clock import wait_until
 from fcdapf_mav.gcs.errors import ModeNotEntered, VehicleTimeout
-from fcdapf_mav.gcs.links.transport import HEARTBEAT_EVIDENCE_S, LinkThread
+from fcdapf_mav.gcs.links.transport import LinkThread
 from fcdapf_mav.gcs.telemetry import LANDED_ON_GROUND
 
+HEARTBEAT_EVIDENCE_S = 5.0
+"""Shortest wait (vehicle s) for a state only the 1 Hz heartbeat shows (armed, mode): five
+heartbeats, so that 20 % loss misses it once in 3,000 tries (three heartbeats: once in 125)."""
 AUTO_DISARM_WAIT_S = 4.0
 """How long a landed vehicle is given to disarm by itself before it is told to (vehicle s)."""
 

@@ -72,13 +72,13 @@ from fcdapf_mav.gcs.errors import (
 from fcdapf_mav.gcs.links import codec
 from fcdapf_mav.gcs.links.base import LinkConfig, Setpoint
 from fcdapf_mav.gcs.links.endpoint import parse_connection
+from fcdapf_mav.gcs.links.flight_waits import HEARTBEAT_EVIDENCE_S
 from fcdapf_mav.gcs.links.mavsdk_errors import (
     MAVSDK_COMMAND_TIMEOUT_WALL_S,
     refusal,
     retry_allowed,
 )
 from fcdapf_mav.gcs.links.mavsdk_telemetry import MavsdkTelemetry
-from fcdapf_mav.gcs.links.transport import HEARTBEAT_EVIDENCE_S
 from fcdapf_mav.gcs.safety import SetpointGuard
 from fcdapf_mav.gcs.telemetry import VehicleState
 from fcdapf_mav.logs.mavmodes import MAV_AUTOPILOT_ARDUPILOTMEGA

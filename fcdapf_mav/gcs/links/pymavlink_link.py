@@ -30,8 +30,7 @@ from fcdapf_mav.gcs.errors import (
 )
 from fcdapf_mav.gcs.links import codec
 from fcdapf_mav.gcs.links.base import LinkConfig, Setpoint
-from fcdapf_mav.gcs.links.flight_waits import FlightWaits
-from fcdapf_mav.gcs.links.transport import HEARTBEAT_EVIDENCE_S
+from fcdapf_mav.gcs.links.flight_waits import HEARTBEAT_EVIDENCE_S, FlightWaits
 from fcdapf_mav.gcs.safety import SetpointGuard
 from fcdapf_mav.gcs.telemetry import VehicleState, decode_into
 from fcdapf_mav.logs.tlog import TlogWriter
