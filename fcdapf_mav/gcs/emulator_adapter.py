@@ -33,13 +33,23 @@ from __future__ import annotations
 
 import logging
 import threading
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from fcdapf_mav.gcs.clock import Clock, SourceClock
 from fcdapf_mav.gcs.errors import GcsError
+from fcdapf_mav.geo import GeoPoint
+
+if TYPE_CHECKING:
+    from fcdapf_mav.emulator.config import EmulatorConfig
+    from fcdapf_mav.emulator.emulator import Emulator
+    from fcdapf_mav.emulator.traffic import TrafficSpec
+    from fcdapf_mav.gcs.links.base import VehicleLink
+    from fcdapf_mav.gcs.lockstep import CountedLink
+    from fcdapf_mav.gcs.mission import Mission
 
 logger = logging.getLogger(__name__)
 
@@ -60,7 +70,7 @@ class EmulatorUnavailable(GcsError):
 class Pacer:
     """Advances a manual-clock emulator at ``speedup`` x real time until paused or stopped."""
 
-    def __init__(self, emulator: Any, speedup: float) -> None:
+    def __init__(self, emulator: Emulator, speedup: float) -> None:
         self.emulator = emulator
         self.speedup = speedup
         self._run = threading.Event()
@@ -115,11 +125,11 @@ class Pacer:
 class EmulatorHandle:
     """A running emulator: GCS-side endpoints and system ids per vehicle, its clock, stop()."""
 
-    emulator: Any
+    emulator: Emulator
     connections: list[str]
     sysids: list[int]
     clock: Clock
-    home: Any
+    home: GeoPoint
     """Geodetic position of the map origin (``fcdapf_mav.geo.GeoPoint``)."""
     pacer: Pacer | None = field(default=None)
     """Lockstep only: advances the manual clock outside the planning phase."""
@@ -163,7 +173,7 @@ class EmulatorHandle:
         """Whether vehicle ``i`` applied a position setpoint ``pos_ned_m`` at or after its
         vehicle time ``t_s`` (lockstep handshake; float32 precision on the wire)."""
 
-        def check(emu: Any) -> bool:
+        def check(emu: Emulator) -> bool:
             v = emu.vehicles[i]
             sp = v.setpoint
             if sp is None or sp.pos_ned is None or v.setpoint_t < t_s - 1e-9:
@@ -172,7 +182,9 @@ class EmulatorHandle:
 
         return bool(self.emulator.call(check))
 
-    def await_tick_telemetry(self, links: list[Any], interrupt: threading.Event) -> None:
+    def await_tick_telemetry(
+        self, links: Sequence[VehicleLink], interrupt: threading.Event
+    ) -> None:
         """Lockstep: every link of ``links`` holds the LOCAL_POSITION_NED of the current tick."""
         boot_ms = round(self.vehicle_time_s() * 1000.0)
         _await_wall(
@@ -206,7 +218,7 @@ class EmulatorHandle:
 
         return MAX_TICKS_PER_PASS
 
-    def io_settled(self, links: list[Any]) -> bool:
+    def io_settled(self, links: list[CountedLink]) -> bool:
         """Every byte between the ground station's ``links`` (link ``i`` talks to vehicle
         ``i``) and the emulator arrived and was handled: each link handled all its vehicle's
         endpoint sent, and the emulator read (and answered in the same pass) all each link
@@ -218,7 +230,7 @@ class EmulatorHandle:
                     return False
         return True
 
-    def on_pass(self, callback: Any) -> None:
+    def on_pass(self, callback: Callable[[], None] | None) -> None:
         """Call ``callback()`` after every scheduler pass of the manual clock (None: stop)."""
         self.emulator.pass_listener = callback
 
@@ -229,7 +241,7 @@ class EmulatorHandle:
         self.emulator.stop()
 
 
-def _await_wall(what: str, predicate: Any, interrupt: threading.Event) -> None:
+def _await_wall(what: str, predicate: Callable[[], bool], interrupt: threading.Event) -> None:
     """Lockstep: poll ``predicate`` (vehicle time is held, so the bound is wall time).
 
     Raises:
@@ -248,7 +260,7 @@ def _await_wall(what: str, predicate: Any, interrupt: threading.Event) -> None:
         interrupt.wait(0.0002)
 
 
-def traffic_specs(mission: Any) -> tuple[Any, ...]:
+def traffic_specs(mission: Mission) -> tuple[TrafficSpec, ...]:
     """The scenario's moving obstacles as emulator ``TrafficSpec`` (ICAO
     ``ADSB_ICAO_BASE + j`` for obstacle ``j``, at flight altitude): what the built-in emulator
     and the simulated ADS-B receiver (``traffic_source``) publish."""
@@ -270,7 +282,7 @@ def traffic_specs(mission: Any) -> tuple[Any, ...]:
     )
 
 
-def emulator_config(mission: Any, speedup: float, **options: Any) -> Any:
+def emulator_config(mission: Mission, speedup: float, **options: Any) -> EmulatorConfig:
     """The ``EmulatorConfig`` that flies ``mission`` (opens nothing)."""
     try:
         from fcdapf_mav.emulator.config import PX4_SITL_HOME, EmulatorConfig
@@ -317,7 +329,7 @@ def emulator_config(mission: Any, speedup: float, **options: Any) -> Any:
 
 
 def start(
-    mission: Any, speedup: float, lockstep: bool = False, paced: bool = True, **options: Any
+    mission: Mission, speedup: float, lockstep: bool = False, paced: bool = True, **options: Any
 ) -> EmulatorHandle:
     """Start the in-process emulator for ``mission``; returns its handle.
 

@@ -18,11 +18,14 @@ import logging
 import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from typing import Any
+from typing import TYPE_CHECKING
 
 from fcdapf_mav.gcs.clock import wait_until
 from fcdapf_mav.gcs.errors import CommandRefused, GcsError
 from fcdapf_mav.gcs.telemetry import LANDED_ON_GROUND
+
+if TYPE_CHECKING:
+    from fcdapf_mav.gcs.links.base import VehicleLink
 
 logger = logging.getLogger(__name__)
 
@@ -34,7 +37,7 @@ ON_GROUND_M = 0.3
 
 
 def make_safe(
-    link: Any,
+    link: VehicleLink,
     how: str,
     land_s: float,
     say: Callable[[str], None],
@@ -96,7 +99,7 @@ def make_safe(
         return f"{name}: failsafe {how} failed: {exc!r}"
 
 
-def _last_resort(link: Any) -> None:
+def _last_resort(link: VehicleLink) -> None:
     """One more land command, unacknowledged; nothing it raises matters now."""
     try:
         link.land_now()
@@ -105,7 +108,7 @@ def _last_resort(link: Any) -> None:
 
 
 def make_all_safe(
-    links: Sequence[Any],
+    links: Sequence[VehicleLink],
     how_of: Sequence[str],
     land_s: float,
     say: Callable[[str], None],

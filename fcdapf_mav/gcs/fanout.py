@@ -1,7 +1,7 @@
 """One sequence per vehicle, each in its own thread: a slow vehicle delays no other, and the
 first failure interrupts the others' sequences so the failsafe starts at once.
 
-On the lockstep driver the threads are its parties (:func:`~fcdapf_mav.gcs.lockstep.run_parties`),
+On the lockstep driver the threads are its parties (:func:`run_parties`),
 so vehicle time moves while they wait; otherwise a thread pool.
 """
 
@@ -11,15 +11,19 @@ import logging
 import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from fcdapf_mav.gcs.errors import MissionAborted
-from fcdapf_mav.gcs.lockstep import Lockstep, run_parties
+from fcdapf_mav.gcs.lockstep import Lockstep
+
+if TYPE_CHECKING:
+    from fcdapf_mav.gcs.links.base import VehicleLink
 
 logger = logging.getLogger(__name__)
 
 
-def _interrupt(link: Any) -> None:
+def _interrupt(link: VehicleLink) -> None:
+    """End the waits of ``link``'s sequence if the backend can (``LinkIO.interrupt``)."""
     stop = getattr(link, "interrupt", None)
     if stop is not None:
         stop()
@@ -27,9 +31,9 @@ def _interrupt(link: Any) -> None:
 
 def for_each_vehicle(
     what: str,
-    links: Sequence[Any],
+    links: Sequence[VehicleLink],
     chosen: Sequence[int],
-    fn: Callable[[int, Any], None],
+    fn: Callable[[int, VehicleLink], None],
     driver: Lockstep | None,
     interrupted: threading.Event,
 ) -> None:
@@ -67,4 +71,42 @@ def for_each_vehicle(
         raise errors[0]
 
 
-__all__ = ["for_each_vehicle"]
+def run_parties(
+    clock: Lockstep, calls: list[tuple[str, Callable[[], Any]]], on_first_error: Callable[[], None]
+) -> tuple[list[int], list[BaseException | None]]:
+    """Run each ``(name, fn)`` in its own thread as a party of ``clock`` (a :class:`Lockstep`);
+    the caller waits as a party (so time moves while they work). On the first failure
+    ``on_first_error()`` (interrupt the others) is called once. Returns the calls that failed
+    before it, and each call's exception.
+    """
+    parties = [clock.enter(name) for name, _ in calls]
+    errors: list[BaseException | None] = [None] * len(calls)
+
+    def body(i: int) -> None:
+        clock.bind(parties[i])
+        failed = False
+        try:
+            calls[i][1]()
+        except BaseException as exc:
+            errors[i] = exc
+            failed = True
+        finally:
+            clock.leave(parties[i], failed)
+
+    threads = [
+        threading.Thread(target=body, args=(i,), name=f"party-{name}", daemon=True)
+        for i, (name, _) in enumerate(calls)
+    ]
+    for t in threads:
+        t.start()
+    clock.wait_for(lambda: all(p.done for p in parties) or any(p.failed for p in parties))
+    first = [i for i, p in enumerate(parties) if p.failed]
+    if first and not all(p.done for p in parties):
+        on_first_error()
+        clock.wait_for(lambda: all(p.done for p in parties))
+    for t in threads:
+        t.join()
+    return first, errors
+
+
+__all__ = ["for_each_vehicle", "run_parties"]

@@ -41,9 +41,12 @@ import logging
 import math
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
+
+if TYPE_CHECKING:
+    from fcdapf_mav.gcs.clock import Clock
 
 logger = logging.getLogger(__name__)
 
@@ -58,6 +61,20 @@ PACE_REANCHOR_WALL_S = 0.5
 """Paced: behind the pace by more than this (wall s), the pace restarts from now."""
 
 
+class CountedLink(Protocol):
+    """What the driver reads of a ground-station link to know its I/O settled
+    (``links.link_io.LinkIO``): the bytes it handled and the bytes it sent."""
+
+    rx_bytes_handled: int
+    tx_bytes_sent: int
+
+
+class CommandLink(Protocol):
+    """A link that sends a COMMAND_LONG and waits for its ack (``PymavlinkLink.command``)."""
+
+    def command(self, command: int, params: tuple[float, ...], what: str = "") -> int: ...
+
+
 class World(Protocol):
     """What the driver needs of the emulator (``emulator_adapter.EmulatorHandle``)."""
 
@@ -68,7 +85,7 @@ class World(Protocol):
 
     def advance(self, seconds: float) -> float: ...
 
-    def io_settled(self, links: list[Any]) -> bool: ...
+    def io_settled(self, links: list[CountedLink]) -> bool: ...
 
     def on_pass(self, callback: Callable[[], None] | None) -> None: ...
 
@@ -148,7 +165,7 @@ class Lockstep:
         self._cv = threading.Condition(threading.RLock())
         self._parties: list[Party] = []
         self._local = threading.local()
-        self._links: list[Any] = []
+        self._links: list[CountedLink] = []
         self._t0 = world.vehicle_time_s()
         self._now = self._t0
         self._thread: threading.Thread | None = None
@@ -279,7 +296,7 @@ class Lockstep:
                 p.deadline_s = math.inf
 
     # ------------------------------------------------------------------ the driver
-    def start(self, links: list[Any]) -> None:
+    def start(self, links: Sequence[CountedLink]) -> None:
         """Advance time from now on, settling ``links`` (the runner's, one per vehicle)."""
         self._links = list(links)
         if self.pace is not None:
@@ -393,7 +410,9 @@ class Lockstep:
         return max(1, min(self.world.max_batch_ticks, n))
 
 
-def align_positions(links: list[Any], hz: float, clock: Any, stop: threading.Event) -> None:
+def align_positions(
+    links: Sequence[CommandLink], hz: float, clock: Clock, stop: threading.Event
+) -> None:
     """Ask each link's vehicle for LOCAL_POSITION_NED at ``hz`` (the planning rate) from now,
     then wait one period: the vehicle restarts the stream at the request, so from the end of
     the wait on its samples fall on the planning instants (each the position of its instant)
@@ -410,41 +429,3 @@ def align_positions(links: list[Any], hz: float, clock: Any, stop: threading.Eve
             f"LOCAL_POSITION_NED at {hz:g} Hz",
         )
     wait_until(clock, stop.is_set, 1.0 / hz)
-
-
-def run_parties(
-    clock: Any, calls: list[tuple[str, Callable[[], Any]]], on_first_error: Callable[[], None]
-) -> tuple[list[int], list[BaseException | None]]:
-    """Run each ``(name, fn)`` in its own thread as a party of ``clock`` (a :class:`Lockstep`);
-    the caller waits as a party (so time moves while they work). On the first failure
-    ``on_first_error()`` (interrupt the others) is called once. Returns the calls that failed
-    before it, and each call's exception.
-    """
-    parties = [clock.enter(name) for name, _ in calls]
-    errors: list[BaseException | None] = [None] * len(calls)
-
-    def body(i: int) -> None:
-        clock.bind(parties[i])
-        failed = False
-        try:
-            calls[i][1]()
-        except BaseException as exc:
-            errors[i] = exc
-            failed = True
-        finally:
-            clock.leave(parties[i], failed)
-
-    threads = [
-        threading.Thread(target=body, args=(i,), name=f"party-{name}", daemon=True)
-        for i, (name, _) in enumerate(calls)
-    ]
-    for t in threads:
-        t.start()
-    clock.wait_for(lambda: all(p.done for p in parties) or any(p.failed for p in parties))
-    first = [i for i, p in enumerate(parties) if p.failed]
-    if first and not all(p.done for p in parties):
-        on_first_error()
-        clock.wait_for(lambda: all(p.done for p in parties))
-    for t in threads:
-        t.join()
-    return first, errors

@@ -34,7 +34,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from pydantic import BaseModel, ValidationError
 
@@ -61,6 +61,9 @@ from fcdapf_mav.geo import GeoPoint
 from fcdapf_mav.planner.errors import ScenarioError
 from fcdapf_mav.planner.scenario import Scenario, build_scenario, read_scenario_file
 from fcdapf_mav.planner.scenario_file import MetricsSpec, ScenarioFile
+
+if TYPE_CHECKING:
+    from fcdapf_mav.logs.context import ExportContext
 
 __all__ = [
     "Failsafe",
@@ -103,7 +106,7 @@ class Mission:
 
     name: str
     source: str
-    scenario: Any
+    scenario: Scenario
     vehicles: tuple[VehicleSpec, ...]
     autopilot: str = _default(MissionFile, "autopilot")
     at_end: str = _default(FlightSection, "at_end")
@@ -126,7 +129,8 @@ class Mission:
     gcs_sysid: int = _default(GcsSection, "sysid")
     gcs_compid: int = _default(GcsSection, "compid")
     emulator_autopilot: str = "px4"
-    home: Any = None
+    home: GeoPoint | None = None
+    """Geodetic position of the map origin (None: the emulator's default home)."""
     log_dir: Path = Path(_default(LogSection, "dir"))
 
     @property
@@ -188,7 +192,7 @@ class Mission:
             telemetry_hz=dict(self.rates.telemetry_hz),
         )
 
-    def export_context(self) -> Any:
+    def export_context(self) -> ExportContext:
         """What the log export needs (names, slots, map, obstacles, tolerances)."""
         return scenario_adapter.export_context(self)
 
