@@ -42,7 +42,9 @@ Batch use (a recorded track) runs the same state machine over a vectorised mask:
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -134,6 +136,19 @@ def formed_mask(
         ``(...)`` bool (a 0-d array for a single sample).
     """
     pos = np.asarray(pos_m, dtype=np.float64)
+    if pos.ndim == 2 and active is None and _plain_sample(pos, slots_ne_m, vel_m_s):
+        # One sample of the usual shapes (the simulator asks every step): the same test as below,
+        # compiled; ``_formed_plain`` is the same arithmetic.
+        settle = criterion.settle_speed_m_s
+        return np.bool_(
+            _formed_plain(
+                pos,
+                slots_ne_m,
+                criterion.tolerance_m**2,
+                pos if vel_m_s is None else vel_m_s,
+                math.inf if vel_m_s is None or math.isinf(settle) else settle**2,
+            )
+        )
     if pos.ndim < 2:
         raise FormationInputError("pos_m", f"array of shape {pos.shape}", "shape (..., N, 2|3)")
     lead, n = pos.shape[:-2], pos.shape[-2]
@@ -161,6 +176,59 @@ def formed_mask(
             f"bool of shape ({n},) or (..., {n})",
         )
     return np.all(ok | ~act, axis=-1) & np.any(act, axis=-1)
+
+
+def _plain_sample(pos: np.ndarray, slots: object, vel: object) -> bool:
+    """``pos (N, 2|3)``, ``slots (N, 2)``, ``vel`` ``None`` or like ``pos``, all float arrays."""
+    n = pos.shape[0]
+    return (
+        n > 0
+        and pos.shape[1] in (2, 3)
+        and isinstance(slots, np.ndarray)
+        and slots.dtype == np.float64
+        and slots.shape == (n, 2)
+        and (
+            vel is None
+            or (
+                isinstance(vel, np.ndarray)
+                and vel.dtype == np.float64
+                and vel.shape[:1] == (n,)
+                and vel.ndim == 2
+                and vel.shape[1] in (2, 3)
+            )
+        )
+    )
+
+
+def _formed_plain(
+    pos: np.ndarray, slots: np.ndarray, tol2: float, vel: np.ndarray, settle2: float
+) -> bool:
+    """Every vehicle within the tolerance of its slot and (``settle2`` finite) slower than the
+    settle speed: the squared sums of ``formed_mask``, in the same order, compiled."""
+    return bool(_formed_kernel()(pos, slots, tol2, vel, settle2))
+
+
+@functools.cache
+def _formed_kernel() -> Callable[..., bool]:
+    # numba is imported on the first single-sample call (the simulator's, the runner's), not
+    # with this module: a log export only asks batched questions and need not pay for it.
+    from numba import njit
+
+    @njit(cache=True)
+    def formed(
+        pos: np.ndarray, slots: np.ndarray, tol2: float, vel: np.ndarray, settle2: float
+    ) -> bool:
+        for i in range(pos.shape[0]):
+            dn = pos[i, 0] - slots[i, 0]
+            de = pos[i, 1] - slots[i, 1]
+            if not dn * dn + de * de <= tol2:
+                return False
+            v2 = vel[i, 0] * vel[i, 0] + vel[i, 1] * vel[i, 1]
+            if settle2 != math.inf and not v2 <= settle2:
+                return False
+        return True
+
+    return formed
 
 
 class FormationDetector:

@@ -169,3 +169,23 @@ def test_bad_input_is_named() -> None:
     with pytest.raises(FormationInputError, match="settle_speed_m_s"):
         FormationCriterion(settle_speed_m_s=-1.0)
     assert det.status.t_s == 1.0  # refused samples change nothing
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_single_sample_fast_path_equals_the_batched_test(dim: int) -> None:
+    """One (N, 2|3) sample is answered by a compiled loop; a stack of samples by NumPy: the two
+    agree on every sample, NaN included, with and without a speed check."""
+    rng = np.random.default_rng(3)
+    slots = rng.uniform(-5, 5, (4, 2))
+    pos = np.zeros((400, 4, dim))
+    pos[..., :2] = slots
+    pos += rng.normal(0, 0.5, pos.shape)
+    vel = rng.normal(0, 0.3, (400, 4, dim))
+    pos[::37, 1, 0] = np.nan
+    vel[::41, 2, 1] = np.nan
+    for crit in (FormationCriterion(1.0, 0.4, 0.0), FormationCriterion(1.2, math.inf, 0.0)):
+        batch = formed_mask(pos, slots, crit, vel)
+        single = [bool(formed_mask(pos[k], slots, crit, vel[k])) for k in range(400)]
+        assert single == batch.tolist() and 0 < sum(single) < 400
+        no_speed = [bool(formed_mask(pos[k], slots, crit)) for k in range(400)]
+        assert no_speed == formed_mask(pos, slots, crit).tolist()
