@@ -82,7 +82,9 @@ def segment_distance(points_ne_m: np.ndarray, a_ne_m: np.ndarray, b_ne_m: np.nda
     """
     points_ne_m = np.asarray(points_ne_m)
     a = np.asarray(a_ne_m, dtype=np.float64)
-    b = np.broadcast_to(np.asarray(b_ne_m, dtype=np.float64), a.shape)
+    b = np.asarray(b_ne_m, dtype=np.float64)
+    if b.shape != a.shape:
+        b = np.broadcast_to(b, a.shape)
     out = kernels.segment_distance(_flat_points(points_ne_m), _flat_points(a), _flat_points(b))
     return out.reshape(*points_ne_m.shape[:-1], *a.shape[:-1])
 

@@ -253,9 +253,10 @@ class MovingObstacleSet:
 
     def positions_at(self, t_s: float) -> np.ndarray:
         """Positions ``(Mm, 2)`` (north_m, east_m) at time ``t_s``."""
-        if not self.obstacles:
-            return np.zeros((0, 2))
-        return np.stack([o.position_at(t_s) for o in self.obstacles])
+        out = np.empty((len(self.obstacles), 2))
+        for j, o in enumerate(self.obstacles):
+            out[j] = o.position_at(t_s)
+        return out
 
     def velocities_at(self, t_s: float) -> np.ndarray:
         """Velocities ``(Mm, 2)`` (m/s) at time ``t_s``."""

@@ -134,7 +134,7 @@ class FCDAPF(GridPotentialPlanner):
         walling &= free.any(axis=1)
         for i in np.flatnonzero(walling):
             wall_cell = self._wall_cell[i]
-            cheb = np.max(np.abs(ctx.cell[i] - wall_cell))
+            cheb = np.abs(ctx.cell[i] - wall_cell).max()
             blocked_target = cheb == 1 and not free[i, _offset_index(wall_cell - ctx.cell[i])]
             if wall_cell[0] < 0 or cheb != 1 or blocked_target:
                 k = self._decide(i, dir_free[i], int(goal_dir[i]))

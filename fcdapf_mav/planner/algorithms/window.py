@@ -77,7 +77,7 @@ def neighbours(
     if use_tree is None:
         use_tree = n >= KDTREE_MIN_VEHICLES
     if not use_tree:
-        d2 = np.sum((pos_ne_m[:, None, :] - pos_ne_m[None, :, :]) ** 2, axis=-1)
+        d2 = ((pos_ne_m[:, None, :] - pos_ne_m[None, :, :]) ** 2).sum(axis=-1)
         d2[np.arange(n), np.arange(n)] = np.inf
         order = np.argsort(d2, axis=1, kind="stable")[:, :j]
         mask = d2[rows, order] <= radius_m * radius_m
