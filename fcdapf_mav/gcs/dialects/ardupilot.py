@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pymavlink import mavutil
 
-from fcdapf_mav.gcs.dialects.base import ModeRequest, register
+from fcdapf_mav.gcs.dialects.base import ModeRequest
 from fcdapf_mav.gcs.links.codec import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 from fcdapf_mav.gcs.telemetry import (
     GPS_FIX_TYPE_3D_FIX,
@@ -58,4 +58,4 @@ class ArduPilotDialect:
         return (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, float(alt_m))
 
 
-ARDUPILOT = register(ArduPilotDialect())
+ARDUPILOT = ArduPilotDialect()

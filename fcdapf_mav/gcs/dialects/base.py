@@ -47,36 +47,3 @@ class Dialect(Protocol):
     def takeoff_params(self, alt_m: float, s: VehicleState) -> tuple[float, ...]:
         """The 7 params of MAV_CMD_NAV_TAKEOFF to climb to ``alt_m`` above home."""
         ...
-
-
-DIALECTS: dict[str, Dialect] = {}
-
-
-def register(d: Dialect) -> Dialect:
-    """Add a dialect to :data:`DIALECTS` under ``d.name``."""
-    DIALECTS[d.name] = d
-    return d
-
-
-def get_dialect(name: str) -> Dialect:
-    """Dialect by name ('px4', 'ardupilot')."""
-    _load()
-    try:
-        return DIALECTS[name]
-    except KeyError:
-        raise ValueError(
-            f"unknown autopilot dialect {name!r}; expected one of {sorted(DIALECTS)}"
-        ) from None
-
-
-def dialect_for(autopilot: int) -> Dialect:
-    """Dialect of a HEARTBEAT ``autopilot`` value; PX4 for anything unknown (MAVSDK does too)."""
-    _load()
-    for d in DIALECTS.values():
-        if d.autopilot == autopilot:
-            return d
-    return DIALECTS["px4"]
-
-
-def _load() -> None:
-    from fcdapf_mav.gcs.dialects import ardupilot, px4  # noqa: F401  (register on import)

@@ -6,7 +6,7 @@ import math
 
 from pymavlink import mavutil
 
-from fcdapf_mav.gcs.dialects.base import ModeRequest, register
+from fcdapf_mav.gcs.dialects.base import ModeRequest
 from fcdapf_mav.gcs.links.codec import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 from fcdapf_mav.gcs.telemetry import (
     GPS_FIX_TYPE_3D_FIX,
@@ -61,4 +61,4 @@ class Px4Dialect:
         return (nan, 0.0, 0.0, nan, nan, nan, nan)
 
 
-PX4 = register(Px4Dialect())
+PX4 = Px4Dialect()
