@@ -67,8 +67,8 @@ def one_run(tmp: Path, seed: int, loss: float, victim: str | None) -> dict[str, 
             "loss": loss,
             "victim": victim,
             "ok": res.ok,
-            "formed": res.time_to_formation_s is not None,
-            "time_to_formation_s": res.time_to_formation_s,
+            "formed": res.first_formed_s is not None,
+            "first_formed_s": res.first_formed_s,
             "link_losses": {lk.config.name: lk.link_losses for lk in r.runner.links},
             "faults": [str(f) for f in res.faults],
             "wall_s": round(r.wall_s, 1),
@@ -95,7 +95,7 @@ def page(
 ) -> tuple[str, list]:
     formed = sum(r["formed"] for r in loss_runs)
     false_losses = sum(sum(r["link_losses"].values()) for r in loss_runs)
-    ttf = [r["time_to_formation_s"] for r in loss_runs if r["formed"]]
+    first = [r["first_formed_s"] for r in loss_runs if r["formed"]]
     lines = [
         "# Performance: faults (lossy links, lost vehicles)",
         "",
@@ -110,20 +110,20 @@ def page(
         "",
         f"Formed in **{formed} / {len(loss_runs)}** runs; false link losses: **{false_losses}**.",
         "",
-        "| seed | formed | time to formation (s) | link losses | wall (s) |",
+        "| seed | formed | first formed (s) | link losses | wall (s) |",
         "|---|---|---|---|---|",
     ]
     for r in loss_runs:
-        t = "-" if r["time_to_formation_s"] is None else f"{r['time_to_formation_s']:.1f}"
+        t = "-" if r["first_formed_s"] is None else f"{r['first_formed_s']:.1f}"
         lines.append(
             f"| {r['seed']} | {'yes' if r['formed'] else 'no: ' + r['reason'][:60]} | {t} | "
             f"{sum(r['link_losses'].values())} | {r['wall_s']:.1f} |"
         )
-    if ttf:
+    if first:
         lines += [
             "",
-            f"Time to formation: median {np.median(ttf):.1f} s, "
-            f"range {min(ttf):.1f}-{max(ttf):.1f} s.",
+            f"First formed: median {np.median(first):.1f} s, "
+            f"range {min(first):.1f}-{max(first):.1f} s.",
         ]
     lines += [
         "",

@@ -94,7 +94,7 @@ def _outcome(res: RunResult) -> dict[str, Any]:
     return {
         "ok": res.ok,
         "reason": res.reason,
-        "time_to_formation_s": res.time_to_formation_s,
+        "first_formed_s": res.first_formed_s,
         "min_separation_m": res.min_separation_m,
     }
 
@@ -212,13 +212,13 @@ def paced_markdown(
     ]
 
     def key(r: dict[str, Any]) -> tuple[Any, ...]:
-        return (r["time_to_formation_s"], r["min_separation_m"], r["advances"])
+        return (r["first_formed_s"], r["min_separation_m"], r["advances"])
 
     for label, r in runs.items():
         same = "-" if ref is None or label == "max" else ("yes" if key(r) == key(ref) else "**no**")
         lines.append(
             f"| {label} | {'yes' if r['ok'] else 'no: ' + str(r['reason'])[:40]} | "
-            f"{fmt(r['time_to_formation_s'], 2)} | {fmt(r['min_separation_m'], 4)} | "
+            f"{fmt(r['first_formed_s'], 2)} | {fmt(r['min_separation_m'], 4)} | "
             f"{fmt(r['flight_wall_s'], 2)} | {fmt(r['achieved'], 1)}x | {r['pace_waits']} | "
             f"{same} |"
         )
@@ -253,7 +253,7 @@ def paced_markdown(
 def offline_ttf(m: Mission, algorithm: str) -> float:
     sc = m.scenario
     res = simulate(sc, algorithm, model=FleetModel(sc.n), t_max_s=90.0)
-    return float(compute_metrics(res).time_to_formation_s)
+    return float(compute_metrics(res).first_formed_s)
 
 
 def fmt(x: Any, nd: int = 1) -> str:
@@ -308,7 +308,7 @@ def main() -> int:
             r["offline_s"] = offline_ttf(m, alg)
             ttf[f"{name}/{alg}"] = r
             print("lockstep", name, alg, json.dumps(r), flush=True)
-    results["time_to_formation"] = ttf
+    results["first_formed"] = ttf
 
     # 4. lockstep wall time: the paced baseline and the event-driven driver, same process
     wall: dict[str, Any] = {"paced": [], "driven": []}
@@ -363,10 +363,10 @@ def lockstep_markdown(wall: dict[str, Any]) -> tuple[str, list[tuple[str, str, s
                 f"| {kind} | {k + 1} | {fmt(r['vehicle_s'])} | {fmt(r['flight_wall_s'], 2)} | "
                 f"{fmt(r['vehicle_s'] / r['flight_wall_s'], 1)}x | {fmt(r['run_wall_s'], 2)} | "
                 f"{fmt(r['vehicle_s'] / r['run_wall_s'], 1)}x | "
-                f"{fmt(r['time_to_formation_s'], 2)} | {fmt(r['min_separation_m'], 4)} |"
+                f"{fmt(r['first_formed_s'], 2)} | {fmt(r['min_separation_m'], 4)} |"
             )
     driven = wall["driven"]
-    same = len({(r["time_to_formation_s"], r["min_separation_m"], r["advances"]) for r in driven})
+    same = len({(r["first_formed_s"], r["min_separation_m"], r["advances"]) for r in driven})
     lines += [
         "",
         f"The {len(driven)} driven runs are "
@@ -394,7 +394,7 @@ def lockstep_markdown(wall: dict[str, Any]) -> tuple[str, list[tuple[str, str, s
 
 def _formed(r: dict[str, Any]) -> str:
     if r["ok"]:
-        return f"yes ({fmt(r['time_to_formation_s'])} s)"
+        return f"yes ({fmt(r['first_formed_s'])} s)"
     return "no: " + str(r["reason"])[:60]
 
 
@@ -439,7 +439,7 @@ def markdown(
     for k, r in ladder.items():
         iv = r.get("interval_vehicle_ms", {})
         lines.append(
-            f"| {float(k):g} | {'yes' if r['ok'] else 'no'} | {fmt(r['time_to_formation_s'], 2)} "
+            f"| {float(k):g} | {'yes' if r['ok'] else 'no'} | {fmt(r['first_formed_s'], 2)} "
             f"| {fmt(r['wall_s'])} | {fmt(r['vehicle_s'])} | {fmt(r['speed_ratio'], 1)} | "
             f"{r['lag_resets']} | {fmt(iv.get('p99'))} |"
         )
@@ -463,7 +463,7 @@ def markdown(
     ]
     for key, r in ttf.items():
         name, alg = key.split("/")
-        t, ref = r["time_to_formation_s"], r["offline_s"]
+        t, ref = r["first_formed_s"], r["offline_s"]
         diff = f"{100 * (t - ref) / ref:+.1f} %" if t is not None and np.isfinite(ref) else "-"
         lines.append(
             f"| {name} | `{alg}` | {'yes' if r['ok'] else 'no'} | {fmt(t, 2)} | {fmt(ref, 2)} | "
@@ -488,7 +488,7 @@ def markdown(
             (
                 "`v_formation` wall time at `--speedup 1`",
                 f"{fmt(real['wall_s'])} s for {fmt(real['vehicle_s'])} s of vehicle time "
-                f"(formation after {fmt(real['time_to_formation_s'])} s)",
+                f"(formation after {fmt(real['first_formed_s'])} s)",
                 "-",
             )
         )

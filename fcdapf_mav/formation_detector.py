@@ -1,10 +1,10 @@
 """The one formation detector: when is the formation formed, and for how long did it hold.
 
 Used by the planner's metrics and offline simulator, the ground station's planning loop, the log
-summary and the sweep, so that "time to formation" means the same thing everywhere. It lives at the
-top of the package (like ``geo.py``, ``state.py``) because it is shared by layers that must not
-import each other: it imports only NumPy, and importing it costs nothing (``fcdapf_mav.planner``
-pulls in scikit-fuzzy and numba).
+summary and the sweep, so that each formation time has one name and one meaning everywhere. It
+lives at the top of the package (like ``geo.py``, ``state.py``) because it is shared by layers
+that must not import each other: it imports only NumPy, and importing it costs nothing
+(``fcdapf_mav.planner`` pulls in scikit-fuzzy and numba).
 
 **Formed at a sample**: every *active* vehicle is within ``tolerance_m`` of its slot (horizontal
 distance, ``<=``) and no faster than ``settle_speed_m_s`` (horizontal speed, ``<=``). A NaN

@@ -205,7 +205,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             signal.signal(s, h)
         signals.put(None)
         handler.join(timeout=5.0)
-    ttf = result.time_to_formation_s
+    first = result.first_formed_s
     tail = f"run folder {result.run_dir}"
     x = result.span.achieved_speedup
     if x is not None and mission.uses_emulator:
@@ -216,8 +216,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
     if result.ok:
         status.result(
-            f"OK: formation reached in {ttf:.1f} s (vehicle time), min separation "
-            f"{result.min_separation_m:.2f} m; {tail}"
+            f"OK: formation first formed after {first:.1f} s of planning (vehicle time), "
+            f"min separation {result.min_separation_m:.2f} m; {tail}"
         )
         return EXIT_OK
     status.result(f"FAILED: {result.reason}; {tail}")

@@ -80,11 +80,6 @@ class RunResult:
     invalid: bool = False
     """The run could not start for a reason in the user's hands (a port in use): exit 2."""
 
-    @property
-    def time_to_formation_s(self) -> float | None:
-        """The summary's name for :attr:`first_formed_s`."""
-        return self.first_formed_s
-
 
 def new_run_dir(base: Path) -> Path:
     """``base/<YYYYmmdd-HHMMSS>[-k]``, created, unique."""

@@ -505,7 +505,7 @@ class Runner:
             if reached_at is None and self.formation.formed:
                 reached_at = now
                 self.status.event(
-                    f"formation reached after {self.formation.first_formed_s:.1f} s; "
+                    f"formation first formed after {self.formation.first_formed_s:.1f} s; "
                     f"holding {m.hold_s:g} s"
                 )
                 self.phase = "hold formation"

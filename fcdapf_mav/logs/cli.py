@@ -70,7 +70,9 @@ def run_export(args: argparse.Namespace) -> int:
     print(
         json.dumps(
             {
-                "time_to_formation_s": f["time_to_formation_s"],
+                "first_formed_s": f["first_formed_s"],
+                "settled_s": f["settled_s"],
+                "held_fraction": f["held_fraction"],
                 "min_separation_m": sep["min_m"],
                 "vehicles": list(res.summary["vehicles"]),
             }

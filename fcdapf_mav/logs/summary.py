@@ -22,7 +22,7 @@ from fcdapf_mav.logs.tracks import FlightRecord, VehicleTrack
 GRID_HZ = 20.0
 """Rate (Hz) of the common time grid on which vehicles are compared."""
 
-SUMMARY_FORMAT = "fcdapf-mav summary 1"
+SUMMARY_FORMAT = "fcdapf-mav summary 2"
 
 
 def path_length_m(pos_ned_m: np.ndarray, horizontal: bool = False) -> float:
@@ -88,7 +88,7 @@ def min_separations(rec: FlightRecord) -> dict[str, Any]:
     }
 
 
-def time_to_formation(rec: FlightRecord, ctx: ExportContext) -> dict[str, Any]:
+def formation_summary(rec: FlightRecord, ctx: ExportContext) -> dict[str, Any]:
     """The ``formation`` block: the one formation detector (``fcdapf_mav.formation_detector``) run
     over the log on a 20 Hz grid, with the mission's criterion (``ctx.tolerance_m`` horizontal,
     ``ctx.settle_speed_m_s``, ``ctx.dwell_s``).
@@ -96,9 +96,9 @@ def time_to_formation(rec: FlightRecord, ctx: ExportContext) -> dict[str, Any]:
     Times are measured from the planning start (the ground station's STATUSTEXT marker, else the
     moment the last vehicle's heartbeat first shows OFFBOARD/GUIDED, else the log start):
 
-    * ``first_formed_s``: start of the first formed interval that held for ``dwell_s``;
-      ``time_to_formation_s`` is the same number under the name earlier readers use;
-      ``reached_at_s`` is it in log time (seconds since the first record);
+    * ``first_formed_s``: start of the first formed interval that held for ``dwell_s`` (what the
+      ground station reports as "first formed"); ``reached_at_s`` is it in log time (seconds
+      since the first record);
     * ``settled_s``: start of the final formed interval, lasting to the end of the log;
     * ``held_fraction``: fraction of the time after first formed with the formation held;
     * ``formed_at_end``: the last grid sample is formed.
@@ -110,7 +110,6 @@ def time_to_formation(rec: FlightRecord, ctx: ExportContext) -> dict[str, Any]:
     """
     start = rec.planning_start_s if rec.planning_start_s is not None else 0.0
     result: dict[str, Any] = {
-        "time_to_formation_s": None,
         "first_formed_s": None,
         "settled_s": None,
         "reached_at_s": None,
@@ -151,7 +150,6 @@ def time_to_formation(rec: FlightRecord, ctx: ExportContext) -> dict[str, Any]:
         return result
     result["reached_at_s"] = float(st.first_formed_s)
     result["first_formed_s"] = float(st.first_formed_s - start)
-    result["time_to_formation_s"] = result["first_formed_s"]
     result["held_fraction"] = st.held_fraction
     return result
 
@@ -209,7 +207,7 @@ def vehicle_summary(tr: VehicleTrack, ctx: ExportContext, t_from: float | None) 
 def summarize(rec: FlightRecord, ctx: ExportContext | None = None, source: str = "") -> dict:
     """The whole ``summary.json`` document (JSON-serialisable dict)."""
     ctx = ctx or ExportContext()
-    formation = time_to_formation(rec, ctx)
+    formation = formation_summary(rec, ctx)
     sep = min_separations(rec)
     if ctx.safety_distance_m is not None and sep["min_m"] is not None:
         sep["safety_distance_m"] = ctx.safety_distance_m

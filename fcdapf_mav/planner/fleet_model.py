@@ -4,7 +4,7 @@
 its planner setpoint (position + velocity feed-forward + yaw, exactly what the ground station sends
 as SET_POSITION_TARGET_LOCAL_NED in offboard mode) and advances a ``control.Fleet`` by the matching
 number of 2 ms physics steps. The offline simulator then flies the same vehicles the emulator flies,
-without MAVLink, so its time to formation is the reference for the end-to-end runs.
+without MAVLink, so its first formed time is the reference for the end-to-end runs.
 """
 
 from __future__ import annotations

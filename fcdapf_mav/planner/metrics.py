@@ -72,16 +72,6 @@ class RunMetrics:
     sim_time_s: float
     wall_time_s: float
 
-    @property
-    def time_to_formation_s(self) -> float:
-        """Deprecated name of :attr:`settled_s` (kept for callers not yet moved to it)."""
-        return self.settled_s
-
-    @property
-    def first_formation_s(self) -> float:
-        """Deprecated name of :attr:`first_formed_s`."""
-        return self.first_formed_s
-
 
 def formation_status(result: SimResult) -> FormationStatus:
     """The formation detector run over the whole recorded track (module doc)."""

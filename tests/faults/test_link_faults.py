@@ -149,7 +149,7 @@ def test_continue_without_a_cut_vehicle_and_land_it_once_heard_again(rig):
     r.relay.cut("blue", seconds=4.0, clock="vehicle")
     res = r.finish()
     assert not res.ok and res.reason.startswith("formation flown without blue"), res.reason
-    assert res.time_to_formation_s is not None  # green and yellow formed
+    assert res.first_formed_s is not None  # green and yellow formed
     assert [f.name for f in res.faults] == ["blue"]
     sent = [
         rec

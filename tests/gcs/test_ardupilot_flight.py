@@ -21,7 +21,7 @@ from .conftest import LOCKSTEP_PACE, Flight, fly, load, mission_doc
 
 MISSION = "v_formation.yaml"
 ALGORITHM = "fcdapf"
-TTF_TOLERANCE = 0.10
+FIRST_FORMED_TOLERANCE = 0.10
 
 AUTOPILOT_ARDUPILOT = 3
 ARMED = 128
@@ -53,19 +53,19 @@ def test_ardupilot_flight_reaches_formation_like_px4(ardupilot_flight, flights):
     # same 12-state model and controller, same lockstep loop: the PX4 flavour's time
     px4 = flights.get(MISSION, ALGORITHM, lockstep=True).result
     assert px4.ok, px4.reason
-    ttf = res.time_to_formation_s
-    assert ttf == pytest.approx(px4.time_to_formation_s, rel=TTF_TOLERANCE), (
-        f"ArduPilot {ttf} s vs PX4 {px4.time_to_formation_s} s"
+    first = res.first_formed_s
+    assert first == pytest.approx(px4.first_formed_s, rel=FIRST_FORMED_TOLERANCE), (
+        f"ArduPilot {first} s vs PX4 {px4.first_formed_s} s"
     )
-    assert res.export.summary["formation"]["time_to_formation_s"] == pytest.approx(ttf, abs=0.15)
+    assert res.export.summary["formation"]["first_formed_s"] == pytest.approx(first, abs=0.15)
     safety_m = flight.mission.scenario.params.min_separation_m
     assert res.min_separation_m >= safety_m
     sep = res.export.summary["separation"]
     assert sep["ok"] and sep["min_m"] >= safety_m, sep
-    assert res.plan_ticks >= 20.0 * ttf
+    assert res.plan_ticks >= 20.0 * first
     for st in flight.statuses:  # landed in LAND, auto-disarmed, position targets all taken
         assert st.mode == "LAND" and not st.armed and st.landed and st.pos_ned_m[2] > -0.1, st
-        assert st.counters["setpoints"] >= 20.0 * ttf, st.counters
+        assert st.counters["setpoints"] >= 20.0 * first, st.counters
         assert st.counters["setpoints_rejected"] == 0 and st.counters["setpoints_ignored"] == 0
 
 
@@ -131,8 +131,8 @@ def test_tlog_shows_the_ardupilot_sequence(ardupilot_flight, tlog, sysid):
         for i, r in enumerate(tlog)
         if r.msg.get_type() == "SET_POSITION_TARGET_LOCAL_NED" and r.msg.target_system == sysid
     ]
-    ttf = ardupilot_flight.result.time_to_formation_s
-    assert len(setpoints) >= 20.0 * ttf
+    first = ardupilot_flight.result.first_formed_s
+    assert len(setpoints) >= 20.0 * first
     assert all(
         m.get_srcSystem() == GCS_SYSID and m.coordinate_frame == MAV_FRAME_LOCAL_NED
         for _, m in setpoints

@@ -44,9 +44,7 @@ def test_external_vehicles_with_their_own_origins_fly_in_the_map_frame(emulated_
         st = fleet.status(k)
         assert not st.armed and st.landed
     summary = res.export.summary
-    assert summary["formation"]["time_to_formation_s"] == pytest.approx(
-        res.time_to_formation_s, abs=0.3
-    )
+    assert summary["formation"]["first_formed_s"] == pytest.approx(res.first_formed_s, abs=0.3)
     for k, v in enumerate(mission.vehicles):
         vs = summary["vehicles"][v.name]
         # the export aligned the frames the same way, from the .tlog alone

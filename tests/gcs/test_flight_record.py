@@ -103,9 +103,9 @@ def test_csv_and_summary_agree_with_the_tlog(flight, records):
     form = summary["formation"]
     assert form["planning_start_source"] == "STATUSTEXT"
     # the runner judges on its planning ticks, the export on the .tlog's samples: in this
-    # wall-clock run at 8x a late tick moves the runner's instant (lockstep runs agree within
-    # 0.15 s: test_experiments)
-    assert form["time_to_formation_s"] == pytest.approx(res.time_to_formation_s, abs=0.5)
+    # wall-clock run a late tick moves the runner's instant (lockstep runs agree within 0.15 s:
+    # test_experiments)
+    assert form["first_formed_s"] == pytest.approx(res.first_formed_s, abs=0.5)
     assert summary["separation"]["min_m"] >= 2.0
     png = res.run_dir / "trajectory.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000

@@ -83,7 +83,7 @@ def test_lockstep_flies_the_same_flight_bit_for_bit(flights, tmp_path: Path) -> 
         rows = _csv_without_wall_time(first.result.run_dir / name)
         assert len(rows) > 1000, name
         assert rows == _csv_without_wall_time(second.result.run_dir / name), name
-    assert first.result.time_to_formation_s == second.result.time_to_formation_s
+    assert first.result.first_formed_s == second.result.first_formed_s
     assert first.result.min_separation_m == second.result.min_separation_m
     assert first.result.plan_ticks == second.result.plan_ticks
     assert first.runner.driver.advances == second.runner.driver.advances

@@ -304,14 +304,14 @@ def test_lockstep_experiment_1_on_mavsdk_matches_pymavlink_and_the_offline_simul
     flight = fly(_exp1(tmp_path, "mavsdk"), LOCKSTEP_PACE, lockstep=True)
     res = flight.result
     assert res.ok, res.reason
-    assert res.time_to_formation_s == pytest.approx(ref.result.time_to_formation_s, abs=0.1)
+    assert res.first_formed_s == pytest.approx(ref.result.first_formed_s, abs=0.1)
     # the paced lockstep is not bit for bit (the take-off is paced by the wall clock, so the
     # hold points at the planning start vary): 9.78 and 10.06 m seen in two runs of one code
     assert res.min_separation_m == pytest.approx(ref.result.min_separation_m, abs=0.5)
     sc = flight.mission.scenario
     offline = compute_metrics(simulate(sc, model=FleetModel(sc.n)))
     assert offline.formed
-    assert res.time_to_formation_s == pytest.approx(offline.time_to_formation_s, rel=0.10)
+    assert res.first_formed_s == pytest.approx(offline.first_formed_s, rel=0.10)
     for st in flight.statuses:
         assert not st.armed and st.landed
 
@@ -322,7 +322,7 @@ def test_wall_clock_experiment_1_on_mavsdk(tmp_path: Path) -> None:
     flight = fly(_exp1(tmp_path, "mavsdk"), SPEEDUP)
     res, mission = flight.result, flight.mission
     assert res.ok, res.reason
-    assert res.time_to_formation_s is not None
+    assert res.first_formed_s is not None
     summary = res.export.summary
     assert summary["separation"]["ok"]
     assert res.min_separation_m >= summary["separation"]["safety_distance_m"]

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from fcdapf_mav.logs.context import ExportContext
-from fcdapf_mav.logs.summary import time_to_formation
+from fcdapf_mav.logs.summary import formation_summary
 from fcdapf_mav.logs.tracks import FlightRecord, VehicleTrack
 
 GOALS = {1: (0.0, 0.0), 2: (0.0, 10.0)}
@@ -51,10 +51,9 @@ def test_first_formed_settled_and_held_fraction() -> None:
     b = _approach(t, 8.0)
     # b is pushed 3 m off its slot for 10-12 s, then settles again
     b = b + np.where((t >= 10.0) & (t < 12.0), 3.0, 0.0)
-    f = time_to_formation(_record([_track(1, t, a), _track(2, t, b)]), CTX)
+    f = formation_summary(_record([_track(1, t, a), _track(2, t, b)]), CTX)
     # b within 1 m of its slot from 7.5 s, but faster than 0.3 m/s until it stops at 8 s
     assert f["first_formed_s"] == pytest.approx(8.0 - 2.0, abs=0.11)  # gradient smear
-    assert f["time_to_formation_s"] == f["first_formed_s"]
     assert f["reached_at_s"] == pytest.approx(8.0, abs=0.11)
     assert f["settled_s"] == pytest.approx(12.0 - 2.0, abs=0.11)
     # broken for ~2 s (+ one sample each edge where the gradient smears) of 12 s since formed
@@ -65,10 +64,10 @@ def test_first_formed_settled_and_held_fraction() -> None:
 def test_never_formed_and_slots_unknown() -> None:
     t = np.arange(0.0, 10.0, 0.1)
     rec = _record([_track(1, t, _approach(t, 3.0)), _track(2, t, np.full(t.size, 5.0))])
-    f = time_to_formation(rec, CTX)
+    f = formation_summary(rec, CTX)
     assert f["first_formed_s"] is None and f["settled_s"] is None and f["held_fraction"] is None
     assert f["reason"] == "formation not reached" and f["formed_at_end"] is False
-    g = time_to_formation(rec, ExportContext(goals_ne_m={1: (0.0, 0.0)}))
+    g = formation_summary(rec, ExportContext(goals_ne_m={1: (0.0, 0.0)}))
     assert g["first_formed_s"] is None and "slots unknown" in g["reason"]
 
 
@@ -77,7 +76,7 @@ def test_a_vehicle_whose_reports_stop_is_left_out() -> None:
     lost = t <= 9.0
     a = _track(1, t, _approach(t, 6.0))
     b = _track(2, t[lost], np.full(int(lost.sum()), 8.0))  # far from its slot, lost at 9 s
-    f = time_to_formation(_record([a, b], planning_start_s=None), CTX)
+    f = formation_summary(_record([a, b], planning_start_s=None), CTX)
     assert f["absent"] == ["b"]
     assert f["first_formed_s"] == pytest.approx(9.05, abs=0.06)  # a alone, from b's loss on
     assert f["settled_s"] == f["first_formed_s"]

@@ -295,7 +295,9 @@ def test_export_matches_the_flight(flight: tuple[Path, dict[str, int]], tmp_path
     assert f["planning_start_s"] == pytest.approx(T_PLAN)
     assert f["planning_start_source"] == "STATUSTEXT"
     slowest = max(math.dist(STARTS[i], GOALS[i]) for i in STARTS) / SPEED
-    assert f["time_to_formation_s"] == pytest.approx(slowest, abs=0.1)
+    # every vehicle stops on its slot and stays: first formed and settled are the same instant
+    assert f["first_formed_s"] == pytest.approx(slowest, abs=0.1)
+    assert f["settled_s"] == f["first_formed_s"] and f["held_fraction"] == 1.0
     # minimum separation: analytic on a fine grid
     tt = np.arange(0, T_END, 0.001)
     best = min(
@@ -313,7 +315,7 @@ def test_export_without_mission_uses_vehicle_one_frame(flight, tmp_path: Path):
     res = export_tlog(path, tmp_path, None, plot=False)
     s = res.summary
     assert set(s["vehicles"]) == {"sys1", "sys2", "sys3"}
-    assert s["formation"]["time_to_formation_s"] is None
+    assert s["formation"]["first_formed_s"] is None and s["formation"]["settled_s"] is None
     assert "slots unknown" in s["formation"]["reason"]
     # no mission home: the map frame is vehicle 1's local frame; vehicle 3 is realigned to it
     assert s["vehicles"]["sys3"]["frame_offset_ne_m"] == pytest.approx([12.0, -7.0], abs=0.01)

@@ -116,7 +116,7 @@ def check_run_folder(run_dir: Path, summary: dict[str, Any], names: list[str]) -
     hb = {r.msg.get_srcSystem() for r in recs if r.msg.get_type() == "HEARTBEAT"}
     assert hb >= {1, 2, 3, 255}, hb
     f = summary["formation"]
-    assert f["first_formed_s"] is not None and f["time_to_formation_s"] == f["first_formed_s"]
+    assert f["first_formed_s"] is not None and 0.0 < f["held_fraction"] <= 1.0
     for name in names:
         v = summary["vehicles"][name]
         with (run_dir / f"vehicle_{name}.csv").open() as fh:
