@@ -1,8 +1,9 @@
 """Test helpers for the ground station.
 
 * :class:`Flights` (fixture ``flights``): missions flown end to end by the real runner against the
-  real built-in emulator over loopback UDP, sped up ``SPEEDUP`` times, each flown once per test
-  session and shared by the tests that check different things about the same run.
+  real built-in emulator over loopback UDP (lockstep, or on the emulator's own clock at
+  ``SPEEDUP`` x real time), each flown once per test session and shared by the tests that check
+  different things about the same run.
 * :class:`ScriptedVehicle` (fixture ``scripted``): a scripted MAVLink peer on a real loopback UDP
   socket, kept only for protocol transcripts the emulator cannot produce on demand - acks that
   get lost, or a chosen MAV_RESULT for any command. It has no flight dynamics; its clock is the
@@ -28,9 +29,13 @@ from fcdapf_mav.gcs.runner import Runner, RunResult
 from fcdapf_mav.gcs.status import StatusBoard
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
-SPEEDUP = 8.0
-"""Vehicle seconds per wall second of the wall-clock runs (the in-process emulator and ground
-station share one interpreter; about 10x is where it stops keeping up on 2 cores)."""
+SPEEDUP = 4.0
+"""Vehicle seconds per wall second of the runs that leave the emulator on its own clock
+(``fly(..., lockstep=False)``, what ``fcdapf-gcs --wall-clock`` does): the in-process emulator
+and ground station share one interpreter, and on 2 cores such a run formed at 8x and failed at
+16x, so 4x keeps a factor of two of margin below the last speed-up seen to hold. Lockstep runs
+cannot lose the flight to speed (vehicle time waits for the ground station) and use their own
+``LOCKSTEP_PACE``."""
 LOCKSTEP_PACE = 12.0
 """Lockstep runs: pace of the connect / take-off / landing phases (planning runs as fast as the
 lockstep round trips allow)."""
