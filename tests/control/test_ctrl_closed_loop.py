@@ -1,4 +1,4 @@
-"""Closed loop: the cascade flying the 12-state model (issue 2, "Closed loop" tests)."""
+"""Closed loop: the cascade flying the 12-state model."""
 
 from __future__ import annotations
 

@@ -102,7 +102,7 @@ def test_defaults_are_px4s_where_px4_has_them():
     assert (p.MPC_XY_P, p.MPC_XY_VEL_P_ACC, p.MPC_Z_P, p.MPC_Z_VEL_P_ACC) == (0.95, 1.8, 1.0, 4.0)
     assert (p.MC_ROLL_P, p.MC_YAW_P, p.MPC_TKO_SPEED, p.MPC_LAND_SPEED) == (6.5, 2.8, 1.5, 0.7)
     assert (p.MIS_TAKEOFF_ALT, p.RTL_RETURN_ALT, p.MPC_THR_MIN) == (2.5, 60.0, 0.12)
-    assert p.MPC_TILTMAX_AIR == 35.0  # issue 2 (PX4: 45)
+    assert p.MPC_TILTMAX_AIR == 35.0  # this project's default (PX4: 45)
 
 
 def test_packed_layout_and_units():

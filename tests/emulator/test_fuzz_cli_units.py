@@ -11,6 +11,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -22,6 +23,15 @@ from fcdapf_mav.emulator.harness import free_udp_ports
 from fcdapf_mav.emulator.params import decode_value, encode_value
 from fcdapf_mav.emulator.setpoints import flags_from_type_mask
 from fcdapf_mav.geo import GeoPoint, geodetic_to_ned, ned_to_geodetic
+
+FLOOD_HEARTBEATS = 25
+"""Heartbeats the fuzz test waits for while it floods (at least 3,000 datagrams too)."""
+FLOOD_BACKSTOP_WALL_S = 60.0
+"""Wall seconds after which the flood gives up waiting for them (25 s of vehicle time take
+2.5 s at 10x): a bound against a hang, not a measure of speed."""
+HEARTBEAT_GAP_SLACK_S = 0.1
+"""Heartbeats are scheduled at 1 Hz of vehicle time; the ATTITUDE stamp that dates them is
+0.01 s coarse and a scheduler pass may batch a few ticks (s)."""
 
 
 @pytest.mark.timeout(120)
@@ -44,9 +54,12 @@ def test_fuzz_while_holding(emulated_vehicles, client_factory):
     sock = c.conn.port  # the client's own socket: hostile bytes from the trusted peer
     addr = fleet.emulator.vehicles[0].links[0].local_address()
     sent = 0
-    beats = []
-    t_end = time.monotonic() + 4.0
-    while time.monotonic() < t_end or sent < 3000:
+    beats_ms: list[int] = []  # each heartbeat's vehicle time (ms)
+    backstop = time.monotonic() + FLOOD_BACKSTOP_WALL_S
+    while sent < 3000 or len(beats_ms) < FLOOD_HEARTBEATS:
+        assert time.monotonic() < backstop, (
+            f"{len(beats_ms)} of {FLOOD_HEARTBEATS} heartbeats after {sent} hostile datagrams"
+        )
         kind = rng.random()
         if kind < 0.3:
             data = rng.randbytes(rng.randint(1, 600))
@@ -68,13 +81,15 @@ def test_fuzz_while_holding(emulated_vehicles, client_factory):
             pass
         sent += 1
         if sent % 50 == 0:
+            # stamped with the vehicle's own clock: the time_boot_ms of the last ATTITUDE
+            # (100 Hz) read before the heartbeat in the vehicle's stream
             m = c.conn.recv_match(type="HEARTBEAT", blocking=False)
             while m is not None:
-                beats.append(time.monotonic())
+                beats_ms.append(c.conn.messages["ATTITUDE"].time_boot_ms)
                 m = c.conn.recv_match(type="HEARTBEAT", blocking=False)
-    assert sent >= 3000
-    # heartbeats kept coming at ~speedup Hz of wall time (10 Hz) throughout the flood
-    assert len(beats) >= 25, len(beats)
+    # heartbeats kept coming at 1 Hz of vehicle time throughout the flood, none lost
+    gaps_s = np.diff(beats_ms) / 1000.0
+    assert np.all(np.abs(gaps_s - 1.0) <= HEARTBEAT_GAP_SLACK_S), gaps_s
     final = c.recv("LOCAL_POSITION_NED")
     assert math.dist((final.x, final.y, final.z), (hold.x, hold.y, hold.z)) < 0.1
     status = fleet.status(0)

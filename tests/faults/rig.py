@@ -33,7 +33,8 @@ SPEEDUP = 5.0
 """Vehicle seconds per wall second: emulator, relay and ground station share two cores with
 the rest of the suite; 5x keeps the 20 Hz setpoint stream at 100 Hz wall with margin."""
 RUN_WALL_LIMIT_S = 120.0
-"""No run of this suite may take longer (the bound of issue 9: every run ends by itself)."""
+"""Wall seconds a run of this suite may take at most: the backstop that turns a run that does
+not end by itself into a failure instead of a hang (never a measure of speed)."""
 
 
 def free_udp_ports(n: int) -> list[int]:

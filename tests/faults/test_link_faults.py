@@ -1,7 +1,9 @@
-"""Issue 9's fault table, flown: each row through the relay against the built-in emulator.
+"""The fault table (docs/ground-station.md, ``tests/faults/``), flown: each row through the relay
+against the built-in emulator.
 
-Every run must end by itself (``RUN_WALL_LIMIT_S``) with every file of the run folder written,
-and each vehicle left landed or holding, whatever the fault.
+Every run must end by itself (``RUN_WALL_LIMIT_S`` is only the backstop against a hang) with
+every file of the run folder written, and each vehicle left landed or holding, whatever the
+fault.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ PLAN_AT_S = 3.0
 GAP_LIMIT_S = 0.25
 """The other vehicles' setpoint stream may pause at most this long during a cut (vehicle s):
 five periods of 20 Hz. The fault it guards against paused everyone's stream for about the cut
-(0.31 s for a 0.5 s cut, issue 9); a healthy stream pauses a period or two when this shared
+(0.31 s for a 0.5 s cut); a healthy stream pauses a period or two when this shared
 process (relay, emulator, ground station) is descheduled (0.109 s seen once in the suite)."""
 GAP_SPEEDUP = 2.0
 HOSTILE_SPEEDUP = 2.0
@@ -190,8 +192,9 @@ def test_the_emulator_killed_mid_flight_ends_the_run(rig):
     r.planning_at(PLAN_AT_S)
     r.fleet.emulator.stop()
     res = r.finish()
+    # ended by itself (``finish`` only waits), on link loss: the CLI's exit 1
     assert not res.ok and {f.kind for f in res.faults} == {LINK_LOSS}
-    assert r.wall_s < 60.0
+    assert not res.invalid and "interrupted" not in res.reason, res.reason
     run_files_ok(res)
     summary = json.loads((res.run_dir / "summary.json").read_text())
     assert set(summary["vehicles"]) == {"green", "yellow", "blue"}

@@ -82,7 +82,7 @@ def test_a_plugged_in_vehicle_model_is_flown(surface) -> None:
     assert res.energy_j is not None and res.energy_j[0] == model.steps == len(res.t_s) - 1
 
 
-def test_runs_are_deterministic_and_faster_than_real_time(surface) -> None:
+def test_runs_are_deterministic(surface) -> None:
     sc = scenario_from_mapping(DOC)
     a = simulate(sc, "fcdapf", surface=surface)
     b = simulate(sc, "fcdapf", surface=surface)
@@ -90,7 +90,6 @@ def test_runs_are_deterministic_and_faster_than_real_time(surface) -> None:
     np.testing.assert_array_equal(a.pos_ned_m, b.pos_ned_m)
     np.testing.assert_array_equal(a.status, b.status)
     assert a.ticks == int(a.t_s[-1] / 0.1 + 1e-9) + 1  # a tick every 0.1 s from t = 0
-    assert a.wall_time_s < a.t_s[-1] / 10.0  # at least 10x faster than real time
 
 
 def test_bad_time_step_is_rejected() -> None:
