@@ -99,7 +99,7 @@ def _outcome(res: RunResult) -> dict[str, Any]:
     return {
         "ok": res.ok,
         "reason": res.reason,
-        "time_to_formation_s": res.time_to_formation_s,
+        "first_formed_s": res.first_formed_s,
         "min_separation_m": res.min_separation_m,
     }
 
@@ -199,7 +199,7 @@ def paced(m: Mission, speedup: float | None, run_dir: Path) -> dict[str, Any]:
 def offline_ttf(m: Mission, algorithm: str) -> float:
     sc = m.scenario
     res = simulate(sc, algorithm, model=FleetModel(sc.n), t_max_s=90.0)
-    return float(compute_metrics(res).time_to_formation_s)
+    return float(compute_metrics(res).first_formed_s)
 
 
 def main() -> int:
@@ -248,7 +248,7 @@ def main() -> int:
             r["offline_s"] = offline_ttf(m, alg)
             ttf[f"{name}/{alg}"] = r
             print("lockstep", name, alg, json.dumps(r), flush=True)
-    results["time_to_formation"] = ttf
+    results["first_formed"] = ttf
 
     # 4. lockstep wall time: the paced baseline and the event-driven driver, same process
     wall: dict[str, Any] = {"paced": [], "driven": []}
