@@ -7,7 +7,7 @@ relay between it and the ground station, ``v_formation`` at 5x, as a user sets i
 PX4 SITL.
 
 1. **Loss sweep**: ``--loss`` (default 20 %) each way on every link, one run per seed: formed
-   or not, false link losses (any link called lost), time to formation, wall time.
+   or not, false link losses (any link called lost), first formed time, wall time.
 2. **Detection**: each vehicle in turn (green is the first heard) cut for good 3 s into
    planning: delay between the cut and the ground station calling the link lost (vehicle time;
    target ``link_loss_s`` + 0.5 s), and what the others did.

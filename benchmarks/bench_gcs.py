@@ -238,7 +238,7 @@ def main() -> int:
         print("ladder", k, json.dumps(ladder[str(k)]), flush=True)
     results["ladder"] = ladder
 
-    # 3. time to formation: lockstep vs offline (12-state model)
+    # 3. first formed: lockstep vs offline (12-state model)
     ttf: dict[str, Any] = {}
     for name in EXPERIMENTS:
         base = load_mission(MISSIONS / f"{name}.yaml")

@@ -59,7 +59,7 @@ def markdown(
         "",
         "## Speed-up ladder (`v_formation`, fcdapf, wall clock)",
         "",
-        "| speedup asked | formed | time to formation (s) | wall (s) | vehicle (s) "
+        "| speedup asked | formed | first formed (s) | wall (s) | vehicle (s) "
         "| achieved ratio | lag resets | setpoint p99 vehicle (ms) |",
         "|---|---|---|---|---|---|---|---|",
     ]
@@ -145,7 +145,7 @@ def lockstep_markdown(wall: dict[str, Any]) -> tuple[str, list[tuple[str, str, s
         "planning. *driven*: `gcs.lockstep`, every hand-off an event.",
         "",
         "| lockstep | run | vehicle (s) | flight wall (s) | flight speed-up | run wall (s) "
-        "| run speed-up | time to formation (s) | min separation (m) |",
+        "| run speed-up | first formed (s) | min separation (m) |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for kind in ("paced", "driven"):
@@ -162,7 +162,7 @@ def lockstep_markdown(wall: dict[str, Any]) -> tuple[str, list[tuple[str, str, s
         "",
         f"The {len(driven)} driven runs are "
         + ("the same flight" if same == 1 else "**not** the same flight")
-        + " (time to formation, minimum separation and the driver's advances equal; the test"
+        + " (first formed time, minimum separation and the driver's advances equal; the test"
         " `tests/gcs/test_lockstep.py` compares every message of two runs).",
     ]
     heads: list[tuple[str, str, str]] = []
@@ -198,7 +198,7 @@ def paced_markdown(
         "formation, minimum separation and the driver's advances equal to the `max` run's. The",
         "wall-clock ladder above (`--wall-clock`, the emulator on its own clock) is the baseline.",
         "",
-        "| --speedup | formed | time to formation (s) | min separation (m) | flight wall (s) "
+        "| --speedup | formed | first formed (s) | min separation (m) | flight wall (s) "
         "| achieved | pace waits | same flight as max |",
         "|---|---|---|---|---|---|---|---|",
     ]
