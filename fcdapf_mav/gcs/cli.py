@@ -36,9 +36,9 @@ from pathlib import Path
 from types import FrameType
 
 EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INTERRUPTED = 0, 1, 2, 130
-WALL_CLOCK_MAX_SPEEDUP = 10.0
-"""``--wall-clock`` refuses a higher speed-up: on two cores the free-running emulator at 20x
-already flies a different flight and at 40x every link is lost (benchmarks/bench_gcs.py)."""
+WALL_CLOCK_MAX_SPEEDUP = 8.0
+"""``--wall-clock`` refuses a higher speed-up: the highest that flew the formation free-running on
+two cores; at 16x and 40x the links were lost (benchmarks/bench_gcs.py, its wall-clock ladder)."""
 MAX_PACE_OUTSIDE_PLANNING = 12.0
 """``--speedup max`` with MAVSDK links or a traffic link: their lockstep paces the phases
 outside planning (MAVSDK's own timers run on wall time) at this speed-up."""
