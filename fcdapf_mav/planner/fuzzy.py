@@ -52,9 +52,14 @@ agrees with ``compute()`` within :data:`LOOKUP_TOLERANCE` (tested on random poin
 from __future__ import annotations
 
 import functools
+import hashlib
 import logging
+import os
+import tempfile
 import warnings
+import zipfile
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import skfuzzy as fuzz
@@ -295,7 +300,81 @@ def compile_surface(
     return FuzzySurface(axes=axes, speed_frac=speed, turn_rad=turn)
 
 
+CACHE_ENV = "FCDAPF_CACHE_DIR"
+"""Environment variable naming the folder of the compiled-surface cache (``off``: no cache)."""
+
+
+def cache_dir() -> Path | None:
+    """Where the compiled default surface is kept between processes: ``$FCDAPF_CACHE_DIR``, else
+    ``$XDG_CACHE_HOME/fcdapf-mav``, else ``~/.cache/fcdapf-mav``; ``None`` if set to ``off``."""
+    env = os.environ.get(CACHE_ENV)
+    if env is not None:
+        return None if env.strip().lower() == "off" else Path(env)
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    return (Path(xdg) if xdg else Path.home() / ".cache") / "fcdapf-mav"
+
+
+def _surface_key() -> str:
+    """What the default surface depends on: this module's source (the rule base, the axes and
+    the evaluation) and the versions of scikit-fuzzy and NumPy that evaluate it."""
+    h = hashlib.sha256(Path(__file__).read_bytes())
+    h.update(f"skfuzzy {getattr(fuzz, '__version__', '?')} numpy {np.__version__}".encode())
+    return h.hexdigest()[:20]
+
+
+def _load_cached(path: Path) -> FuzzySurface | None:
+    """The surface stored at ``path``, or ``None`` if there is none or it is not a whole one."""
+    try:
+        with np.load(path, allow_pickle=False) as f:
+            axes = tuple(np.array(f[f"axis{k}"], dtype=np.float64) for k in range(3))
+            speed = np.array(f["speed_frac"], dtype=np.float64)
+            turn = np.array(f["turn_rad"], dtype=np.float64)
+    except (OSError, EOFError, KeyError, ValueError, zipfile.BadZipFile) as exc:
+        if path.exists():
+            logger.warning("ignoring the unreadable fuzzy-surface cache %s (%s)", path, exc)
+        return None
+    shape = tuple(a.size for a in axes)
+    if (
+        speed.shape != shape
+        or turn.shape != shape
+        or not (np.isfinite(speed).all() and np.isfinite(turn).all())
+    ):
+        logger.warning("ignoring the fuzzy-surface cache %s: not a whole surface", path)
+        return None
+    return FuzzySurface(axes=axes, speed_frac=speed, turn_rad=turn)  # type: ignore[arg-type]
+
+
+def _store(path: Path, surface: FuzzySurface) -> None:
+    """Write ``surface`` to ``path`` whole or not at all (a temporary file renamed into place);
+    a folder that cannot be written only costs the next process the compilation."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".tmp", delete=False) as tmp:
+            np.savez(
+                tmp,
+                axis0=surface.axes[0],
+                axis1=surface.axes[1],
+                axis2=surface.axes[2],
+                speed_frac=surface.speed_frac,
+                turn_rad=surface.turn_rad,
+            )
+        os.replace(tmp.name, path)
+    except OSError as exc:
+        logger.debug("fuzzy-surface cache not written to %s: %s", path, exc)
+
+
 @functools.lru_cache(maxsize=1)
 def default_surface() -> FuzzySurface:
-    """The default rule base compiled once per process (a few seconds, then cached)."""
-    return compile_surface()
+    """The default rule base compiled once per machine: seconds of scikit-fuzzy the first time,
+    then read from :func:`cache_dir` (the same numbers: the cache holds the float64 nodes, and is
+    keyed by everything they depend on), and kept for the process."""
+    folder = cache_dir()
+    path = None if folder is None else folder / f"fuzzy-surface-{_surface_key()}.npz"
+    if path is not None:
+        cached = _load_cached(path)
+        if cached is not None:
+            return cached
+    surface = compile_surface()
+    if path is not None:
+        _store(path, surface)
+    return surface
