@@ -82,7 +82,7 @@ def markdown(
             else "No speed-up of the ladder reached formation."
         ),
         "",
-        "## Time to formation: lockstep over MAVLink against the offline 12-state simulator",
+        "## First formed: lockstep over MAVLink against the offline 12-state simulator",
         "",
         "| experiment | algorithm | lockstep: formed | t form (s) | offline 12-state (s) "
         "| diff | wall (s) |",
@@ -194,8 +194,8 @@ def paced_markdown(
         "",
         "`Runner(mission, speedup=K, lockstep=True, pace=True)`: the event-driven lockstep, the",
         "emulator's clock capped at K x the wall clock (`max`: uncapped). *Flight*: first",
-        "connection to the last vehicle command (`summary.json` `run`). *Same flight*: time to",
-        "formation, minimum separation and the driver's advances equal to the `max` run's. The",
+        "connection to the last vehicle command (`summary.json` `run`). *Same flight*: first formed",
+        "time, minimum separation and the driver's advances equal to the `max` run's. The",
         "wall-clock ladder above (`--wall-clock`, the emulator on its own clock) is the baseline.",
         "",
         "| --speedup | formed | first formed (s) | min separation (m) | flight wall (s) "

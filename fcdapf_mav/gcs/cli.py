@@ -25,6 +25,7 @@ stops waiting).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import math
 import queue
@@ -34,11 +35,16 @@ import threading
 from collections.abc import Sequence
 from pathlib import Path
 from types import FrameType
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from fcdapf_mav.logs.context import ExportContext
 
 EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INTERRUPTED = 0, 1, 2, 130
 WALL_CLOCK_MAX_SPEEDUP = 8.0
-"""``--wall-clock`` refuses a higher speed-up: the highest that flew the formation free-running on
-two cores; at 16x and 40x the links were lost (benchmarks/bench_gcs.py, its wall-clock ladder)."""
+"""``--wall-clock`` refuses a higher speed-up: free-running on two cores the setpoint interval kept
+its p99 at 70-80 ms at 8x, reached 200 ms at 16x (three setpoints in a row missed), and the
+links were lost at 40x (benchmarks/bench_gcs.py, its wall-clock ladder)."""
 MAX_PACE_OUTSIDE_PLANNING = 12.0
 """``--speedup max`` with MAVSDK links or a traffic link: their lockstep paces the phases
 outside planning (MAVSDK's own timers run on wall time) at this speed-up."""
@@ -101,13 +107,28 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def mission_export_context(path: str) -> ExportContext:
+    """What a log export may know from a mission file (names, slots, map, obstacles); raises
+    :class:`~fcdapf_mav.gcs.mission.MissionError` (a ``ValueError``)."""
+    from fcdapf_mav.gcs.mission import load_mission
+
+    mission = load_mission(path)
+    ctx = mission.export_context()
+    return ctx if ctx.mission_name else dataclasses.replace(ctx, mission_name=mission.name)
+
+
+def log_main(argv: Sequence[str] | None = None) -> int:
+    """``fcdapf-log`` (and ``fcdapf-gcs export``): the log export, with missions read here."""
+    from fcdapf_mav.logs import cli as log_cli
+
+    return log_cli.main(argv, mission_context=mission_export_context)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Console entry point."""
     args_list = list(sys.argv[1:] if argv is None else argv)
     if args_list and args_list[0] == "export":
-        from fcdapf_mav.logs import cli as log_cli
-
-        return log_cli.main(args_list)
+        return log_main(args_list)
     if args_list and args_list[0] == "traffic":
         from fcdapf_mav.gcs import traffic_source
 

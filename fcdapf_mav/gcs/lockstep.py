@@ -43,7 +43,7 @@ import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 if TYPE_CHECKING:
     from fcdapf_mav.gcs.clock import Clock
@@ -69,6 +69,7 @@ class CountedLink(Protocol):
     tx_bytes_sent: int
 
 
+@runtime_checkable
 class CommandLink(Protocol):
     """A link that sends a COMMAND_LONG and waits for its ack (``PymavlinkLink.command``)."""
 

@@ -53,7 +53,7 @@ from fcdapf_mav.gcs.fanout import for_each_vehicle
 from fcdapf_mav.gcs.interpreter import tuned_for_flight
 from fcdapf_mav.gcs.links.base import Setpoint, VehicleLink, make_link
 from fcdapf_mav.gcs.links.wire import PortInUse
-from fcdapf_mav.gcs.lockstep import Lockstep, WallPace, align_positions
+from fcdapf_mav.gcs.lockstep import CommandLink, Lockstep, WallPace, align_positions
 from fcdapf_mav.gcs.mission import Mission
 from fcdapf_mav.gcs.run_result import FlightSpan, RunResult, new_run_dir
 from fcdapf_mav.gcs.scenario_adapter import GcsPlanner
@@ -421,7 +421,12 @@ class Runner:
         if stepped:
             self.emulator.take_time()
         elif self.driver is not None:
-            active = [lk for lk, a in zip(self.links, self.active, strict=True) if a]
+            # the driver runs pymavlink links only (``driven``), and every one answers commands
+            active = [
+                lk
+                for lk, a in zip(self.links, self.active, strict=True)
+                if a and isinstance(lk, CommandLink)
+            ]
             align_positions(active, self.mission.rates.plan_hz, self.clock, self._interrupt)
         for link in self.links:
             link.send_text(PLANNING_START_TEXT)

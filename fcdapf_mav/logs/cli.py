@@ -5,19 +5,26 @@ Usage::
     fcdapf-log export RUN_DIR_OR_TLOG [--mission MISSION.yaml] [--out DIR] [--no-plot]
 
 Exit codes: 0 done, 2 bad input (missing file, invalid mission), 1 unexpected failure.
+
+Reading a mission file is the ground station's (its names, slots and map come from the planner):
+the console command ``fcdapf-log`` is this module's :func:`main` given the ground station's
+mission reader (``fcdapf_mav.gcs.cli.log_main``), so this package imports nothing above it.
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import logging
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
+from fcdapf_mav.logs.context import ExportContext
 from fcdapf_mav.logs.export import export_tlog
 from fcdapf_mav.logs.tlog import TlogError
+
+MissionContext = Callable[[str], ExportContext]
+"""Reads a mission file into what the export may know; raises ``ValueError`` naming the problem."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -42,20 +49,22 @@ def add_export_arguments(e: argparse.ArgumentParser) -> None:
     e.add_argument("-v", "--verbose", action="store_true")
 
 
-def run_export(args: argparse.Namespace) -> int:
+def run_export(args: argparse.Namespace, mission_context: MissionContext | None = None) -> int:
     """Execute ``export`` from parsed arguments; returns the exit code."""
     ctx = None
     if args.mission:
-        from fcdapf_mav.gcs.mission import MissionError, load_mission
-
+        if mission_context is None:
+            print(
+                "fcdapf-log: --mission needs the ground station's mission reader: run the "
+                "console command fcdapf-log (or fcdapf-gcs export)",
+                file=sys.stderr,
+            )
+            return 2
         try:
-            mission = load_mission(args.mission)
-            ctx = mission.export_context()
-        except MissionError as exc:
+            ctx = mission_context(args.mission)
+        except ValueError as exc:
             print(f"fcdapf-log: invalid mission: {exc}", file=sys.stderr)
             return 2
-        if not ctx.mission_name:
-            ctx = dataclasses.replace(ctx, mission_name=mission.name)
     try:
         res = export_tlog(args.path, args.out, ctx, plot=not args.no_plot)
     except (TlogError, ValueError) as exc:
@@ -81,15 +90,16 @@ def run_export(args: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Console entry point."""
+def main(argv: Sequence[str] | None = None, mission_context: MissionContext | None = None) -> int:
+    """The export command; ``mission_context`` reads ``--mission`` (without it, ``--mission`` is
+    refused with exit 2)."""
     args = build_parser().parse_args(argv)
     logging.basicConfig(
         level=logging.DEBUG if args.verbose else logging.WARNING,
         format="%(levelname)s %(name)s: %(message)s",
     )
     if args.command == "export":
-        return run_export(args)
+        return run_export(args, mission_context)
     return 2  # pragma: no cover - argparse rejects unknown commands
 
 

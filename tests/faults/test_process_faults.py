@@ -112,8 +112,8 @@ def test_sigkill_of_the_ground_station_lands_every_vehicle(emulated_vehicles, tm
     out = subprocess.run(
         [
             sys.executable,
-            "-m",
-            "fcdapf_mav.logs.cli",
+            "-c",
+            "import sys; from fcdapf_mav.gcs.cli import log_main; sys.exit(log_main())",
             "export",
             str(run_dir / "mav.tlog"),
             "--mission",

@@ -330,6 +330,18 @@ def test_cli_export(flight, tmp_path: Path, capsys: pytest.CaptureFixture[str]):
     assert "wrote 3 CSV" in capsys.readouterr().out
     assert log_main(["export", str(tmp_path / "nope.tlog")]) == 2
     assert "no such run folder or tlog" in capsys.readouterr().err
+    # --mission is read by the ground station's reader, which the logs package does not import
+    mission = str(Path(__file__).resolve().parents[2] / "missions" / "v_formation.yaml")
+    assert log_main(["export", str(path), "--out", str(tmp_path), "--mission", mission]) == 2
+    assert "needs the ground station's mission reader" in capsys.readouterr().err
+    from fcdapf_mav.gcs.cli import log_main as console_log_main
+
+    out = tmp_path / "with-mission"
+    argv = ["export", str(path), "--out", str(out), "--no-plot", "--mission", mission]
+    assert console_log_main(argv) == 0
+    assert json.loads((out / "summary.json").read_text())["vehicles"].keys() >= {"green"}
+    assert console_log_main([*argv[:-1], mission + ".missing"]) == 2
+    assert "invalid mission" in capsys.readouterr().err
 
 
 def test_plot_colours_follow_the_names_and_the_title_names_the_mission(flight):
