@@ -32,7 +32,9 @@ _MAIN_PREFIX = "PX4_CUSTOM_MAIN_MODE_"
 _AUTO_SUB_PREFIX = "PX4_CUSTOM_SUB_MODE_AUTO_"
 
 
-def _px4_custom_mode(main: int, sub: int = 0) -> int:
+def px4_custom_mode(main: int, sub: int = 0) -> int:
+    """HEARTBEAT ``custom_mode`` of a PX4 main / sub mode (PX4's ``px4_custom_mode`` union: the
+    main mode in byte 2, the sub mode in byte 3); the ground station encodes with this too."""
     return (main << 16) | (sub << 24)
 
 
@@ -42,7 +44,7 @@ def _pymavlink_px4_name(custom_mode: int, fallback: str) -> str:
 
 
 PX4_MAIN_MODES: dict[int, str] = {
-    value: _pymavlink_px4_name(_px4_custom_mode(value), name.removeprefix(_MAIN_PREFIX))
+    value: _pymavlink_px4_name(px4_custom_mode(value), name.removeprefix(_MAIN_PREFIX))
     for name, value in vars(mavutil).items()
     if name.startswith(_MAIN_PREFIX)
 }
@@ -50,7 +52,7 @@ PX4_MAIN_MODES: dict[int, str] = {
 ``interpret_px4_mode`` names them."""
 PX4_AUTO_SUB_MODES: dict[int, str] = {
     value: _pymavlink_px4_name(
-        _px4_custom_mode(mavutil.PX4_CUSTOM_MAIN_MODE_AUTO, value),
+        px4_custom_mode(mavutil.PX4_CUSTOM_MAIN_MODE_AUTO, value),
         name.removeprefix(_AUTO_SUB_PREFIX),
     )
     for name, value in vars(mavutil).items()

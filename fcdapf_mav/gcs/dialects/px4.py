@@ -14,15 +14,11 @@ from fcdapf_mav.gcs.telemetry import (
     VehicleState,
     prearm_ok,
 )
+from fcdapf_mav.logs.mavmodes import px4_custom_mode
 
 OFFBOARD = mavutil.PX4_CUSTOM_MAIN_MODE_OFFBOARD
 AUTO = mavutil.PX4_CUSTOM_MAIN_MODE_AUTO
 AUTO_LOITER = mavutil.PX4_CUSTOM_SUB_MODE_AUTO_LOITER
-
-
-def px4_custom_mode(main: int, sub: int = 0) -> int:
-    """HEARTBEAT custom_mode of a PX4 main/sub mode."""
-    return (main << 16) | (sub << 24)
 
 
 class Px4Dialect:

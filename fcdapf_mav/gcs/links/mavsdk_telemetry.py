@@ -22,12 +22,15 @@ from mavsdk.plugins.mavlink_direct import MavlinkDirectError, MavlinkMessage
 from mavsdk.plugins.telemetry import TelemetryError
 from pymavlink import mavutil
 
-from fcdapf_mav.gcs.dialects.px4 import px4_custom_mode
 from fcdapf_mav.gcs.errors import CommandRefused, GcsError, LinkError
 from fcdapf_mav.gcs.links import codec
 from fcdapf_mav.gcs.links.mavsdk_tap import MavsdkTap
 from fcdapf_mav.gcs.telemetry import GPS_FIX_TYPE_3D_FIX, SENSOR_GPS, SENSOR_PREARM_CHECK
-from fcdapf_mav.logs.mavmodes import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED
+from fcdapf_mav.logs.mavmodes import (
+    MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+    MAV_MODE_FLAG_SAFETY_ARMED,
+    px4_custom_mode,
+)
 
 logger = logging.getLogger(__name__)
 
