@@ -65,6 +65,7 @@ import numpy as np
 import skfuzzy as fuzz
 from skfuzzy import control as ctrl
 
+from fcdapf_mav.planner import kernels
 from fcdapf_mav.planner.geometry import clamp
 
 logger = logging.getLogger(__name__)
@@ -238,16 +239,10 @@ class FuzzySurface:
     """``(n_dist, n_clear, n_head)`` heading correction at the nodes (rad)."""
 
     def __post_init__(self) -> None:
-        _, nc, nh = self.speed_frac.shape
         table = np.stack([self.speed_frac, self.turn_rad], axis=-1).reshape(-1, 2)
-        corners = np.array(
-            [(a * nc + b) * nh + c for a in (0, 1) for b in (0, 1) for c in (0, 1)], dtype=np.intp
-        )
-        object.__setattr__(self, "_table", table)
-        object.__setattr__(self, "_corners", corners)
-        object.__setattr__(self, "_strides", (nc * nh, nh))
+        object.__setattr__(self, "_table", np.ascontiguousarray(table))
         object.__setattr__(
-            self, "_ranks", tuple(np.arange(a.size, dtype=np.float64) for a in self.axes)
+            self, "axes", tuple(np.ascontiguousarray(a, dtype=np.float64) for a in self.axes)
         )
 
     def lookup(
@@ -255,36 +250,20 @@ class FuzzySurface:
     ) -> tuple[np.ndarray, np.ndarray]:
         """``(speed_frac, turn_rad)`` for inputs of any common shape (clipped, heading wrapped).
 
-        Trilinear interpolation. ``np.interp`` maps each input to a fractional node index (clamped
-        to the axis, which is the universes' clipping), then one gather fetches the 8 surrounding
-        nodes of both outputs.
+        Trilinear interpolation (compiled: ``kernels.trilinear_lookup``): each input becomes a
+        fractional node index by ``np.interp``'s formula (clamped to the axis, which is the
+        universes' clipping), then the 8 surrounding nodes of both outputs are blended.
         """
         h = np.asarray(heading_error_rad, dtype=np.float64)
         if (np.abs(h) > PI).any():
             h = np.where(np.abs(h) > PI, (h + PI) % (2.0 * PI) - PI, h)
-        base = 0
-        weights = []
-        for x, axis, ranks, stride in zip(
-            (dist_goal_m, clearance_m, h),
-            self.axes,
-            self._ranks,
-            (*self._strides, 1),
-            strict=True,
-        ):
-            f = np.interp(x, axis, ranks)
-            k = np.minimum(f.astype(np.intp), axis.size - 2)
-            base = base + k * stride
-            weights.append(f - k)
-        w0, w1, w2 = weights
-        v = self._table[np.asarray(base)[..., None] + self._corners]  # (..., 8, 2)
-        v = v.reshape(*v.shape[:-2], 2, 2, 2, 2)
-        w2 = np.asarray(w2)[..., None, None, None]
-        v = v[..., 0, :] + (v[..., 1, :] - v[..., 0, :]) * w2
-        w1 = np.asarray(w1)[..., None, None]
-        v = v[..., 0, :] + (v[..., 1, :] - v[..., 0, :]) * w1
-        w0 = np.asarray(w0)[..., None]
-        v = v[..., 0, :] + (v[..., 1, :] - v[..., 0, :]) * w0
-        return v[..., 0], v[..., 1]
+        d, c, h = np.broadcast_arrays(
+            np.asarray(dist_goal_m, dtype=np.float64), np.asarray(clearance_m, dtype=np.float64), h
+        )
+        out = kernels.trilinear_lookup(
+            np.ravel(d), np.ravel(c), np.ravel(h), *self.axes, self._table
+        )
+        return out[:, 0].reshape(d.shape), out[:, 1].reshape(d.shape)
 
 
 def compile_surface(

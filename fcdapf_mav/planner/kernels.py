@@ -169,3 +169,63 @@ def point_mass_step(
         pos[i, 0] += vel[i, 0] * dt
         pos[i, 1] += vel[i, 1] * dt
         pos[i, 2] += vel[i, 2] * dt
+
+
+@njit(cache=True, inline="always")
+def _node_index(x: float, axis: np.ndarray) -> float:
+    """``np.interp(x, axis, arange(axis.size))``: the fractional node index of ``x``, clamped to
+    the axis, by NumPy's formula (slope times offset plus the left node)."""
+    n = axis.size
+    if x != x:
+        raise ValueError("fuzzy surface lookup: an input is NaN")
+    if x >= axis[n - 1]:
+        return float(n - 1)
+    if x < axis[0]:
+        return 0.0
+    lo, hi = 0, n - 1
+    while hi - lo > 1:  # axis[lo] <= x < axis[hi]
+        mid = (lo + hi) // 2
+        if axis[mid] <= x:
+            lo = mid
+        else:
+            hi = mid
+    if axis[lo] == x:
+        return float(lo)
+    slope = (float(lo + 1) - float(lo)) / (axis[lo + 1] - axis[lo])
+    return slope * (x - axis[lo]) + float(lo)
+
+
+@njit(cache=True)
+def trilinear_lookup(
+    x0: np.ndarray,
+    x1: np.ndarray,
+    x2: np.ndarray,
+    axis0: np.ndarray,
+    axis1: np.ndarray,
+    axis2: np.ndarray,
+    table: np.ndarray,
+) -> np.ndarray:
+    """``(P, 2)``: the two outputs of ``table`` (``(n0 * n1 * n2, 2)``, C order) interpolated
+    trilinearly at the points ``(x0, x1, x2)`` (``(P,)`` each), as ``FuzzySurface.lookup`` does
+    it in NumPy: node index per axis, then lerps along axis 2, axis 1, axis 0."""
+    n1, n2 = axis1.size, axis2.size
+    out = np.empty((x0.size, 2))
+    for p in range(x0.size):
+        f0 = _node_index(x0[p], axis0)
+        f1 = _node_index(x1[p], axis1)
+        f2 = _node_index(x2[p], axis2)
+        k0 = min(int(f0), axis0.size - 2)
+        k1 = min(int(f1), n1 - 2)
+        k2 = min(int(f2), n2 - 2)
+        w0, w1, w2 = f0 - k0, f1 - k1, f2 - k2
+        base = k0 * (n1 * n2) + k1 * n2 + k2
+        for o in range(2):
+            v = np.empty(4)  # after the axis-2 lerp: index a * 2 + b
+            for a in range(2):
+                for b in range(2):
+                    i = base + a * (n1 * n2) + b * n2
+                    v[a * 2 + b] = table[i, o] + (table[i + 1, o] - table[i, o]) * w2
+            u0 = v[0] + (v[1] - v[0]) * w1
+            u1 = v[2] + (v[3] - v[2]) * w1
+            out[p, o] = u0 + (u1 - u0) * w0
+    return out

@@ -93,3 +93,45 @@ def test_occupancy_and_safety_checks():
         pts, np.zeros(2), 1.0, stack, np.array([0, 0]), disc, np.array([1.0]), seen
     )
     assert ok.tolist() == [False, True]
+
+
+def np_lookup(surface, d, c, h):
+    """The NumPy trilinear lookup the kernel replaced: ``np.interp`` node indices, one gather of
+    the 8 corners, lerps along axis 2, 1, 0."""
+    _, nc, nh = surface.speed_frac.shape
+    table = np.stack([surface.speed_frac, surface.turn_rad], axis=-1).reshape(-1, 2)
+    corners = np.array([(a * nc + b) * nh + e for a in (0, 1) for b in (0, 1) for e in (0, 1)])
+    base, weights = 0, []
+    for x, axis, stride in zip((d, c, h), surface.axes, (nc * nh, nh, 1), strict=True):
+        f = np.interp(x, axis, np.arange(axis.size, dtype=np.float64))
+        k = np.minimum(f.astype(np.intp), axis.size - 2)
+        base = base + k * stride
+        weights.append(f - k)
+    v = table[np.asarray(base)[..., None] + corners].reshape(*np.shape(d), 2, 2, 2, 2)
+    for w in weights[::-1]:
+        v = (
+            v[..., 0, :]
+            + (v[..., 1, :] - v[..., 0, :]) * np.asarray(w)[..., *([None] * (v.ndim - 2))]
+        )
+    return v[..., 0], v[..., 1]
+
+
+def test_fuzzy_lookup_matches_numpy_exactly():
+    from fcdapf_mav.planner.fuzzy import default_surface
+
+    s = default_surface()
+    n = 3000
+    d = RNG.uniform(-2, 30, n)
+    c = RNG.uniform(-1, 12, n)
+    h = RNG.uniform(-np.pi, np.pi, n)
+    # nodes themselves, the ends and beyond them
+    d[:18], c[:16], h[:31] = s.axes[0], s.axes[1], s.axes[2]
+    d[18:21], c[18:21], h[40:43] = [0.0, 25.0, 1e9], [0.0, 10.0, 1e9], [-np.pi, np.pi, 0.0]
+    got = s.lookup(d, c, h)
+    want = np_lookup(s, d, c, h)
+    np.testing.assert_array_equal(got[0], want[0])
+    np.testing.assert_array_equal(got[1], want[1])
+    two_d = s.lookup(d[:12].reshape(3, 4), c[:12].reshape(3, 4), h[:12].reshape(3, 4))
+    np.testing.assert_array_equal(two_d[0], want[0][:12].reshape(3, 4))
+    with pytest.raises(ValueError, match="NaN"):
+        s.lookup(np.array([np.nan]), np.array([1.0]), np.array([0.0]))
