@@ -229,3 +229,56 @@ def trilinear_lookup(
             u1 = v[2] + (v[3] - v[2]) * w1
             out[p, o] = u0 + (u1 - u0) * w0
     return out
+
+
+@njit(cache=True)
+def approach_clearance(
+    pos: np.ndarray,
+    probe: np.ndarray,
+    sd0: np.ndarray,
+    sd1: np.ndarray,
+    known: np.ndarray,
+    safety_m: float,
+    moving: np.ndarray,
+    moving_vel: np.ndarray,
+    radii_infl: np.ndarray,
+    visible: np.ndarray,
+    vel: np.ndarray,
+    nb: np.ndarray,
+    nb_mask: np.ndarray,
+    min_separation_m: float,
+    tau: float,
+) -> np.ndarray:
+    """``(N,)``: the fuzzy clearance of ``GridPotentialPlanner._clearance``: the nearest known
+    static obstacle (signed distances ``sd0`` from the positions, ``sd1`` from the probes),
+    visible moving obstacle or neighbour that the step to ``probe`` approaches; 1e9 if none."""
+    n = pos.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        c = np.inf
+        for j in range(sd0.shape[1]):
+            if known[i, j] and sd1[i, j] < sd0[i, j]:
+                c = min(c, sd0[i, j] - safety_m)
+        for j in range(moving.shape[0]):
+            if not visible[i, j]:
+                continue
+            m1n = moving[j, 0] + moving_vel[j, 0] * tau
+            m1e = moving[j, 1] + moving_vel[j, 1] * tau
+            an, ae = probe[i, 0] - m1n, probe[i, 1] - m1e
+            bn, be = pos[i, 0] - m1n, pos[i, 1] - m1e
+            if math.sqrt(an * an + ae * ae) < math.sqrt(bn * bn + be * be):
+                dn, de = pos[i, 0] - moving[j, 0], pos[i, 1] - moving[j, 1]
+                c = min(c, math.sqrt(dn * dn + de * de) - radii_infl[j])
+        for k in range(nb.shape[1]):
+            if not nb_mask[i, k]:
+                continue
+            q = nb[i, k]
+            q1n = pos[q, 0] + vel[q, 0] * tau
+            q1e = pos[q, 1] + vel[q, 1] * tau
+            an, ae = q1n - probe[i, 0], q1e - probe[i, 1]
+            bn, be = q1n - pos[i, 0], q1e - pos[i, 1]
+            if math.sqrt(an * an + ae * ae) < math.sqrt(bn * bn + be * be):
+                dn, de = pos[q, 0] - pos[i, 0], pos[q, 1] - pos[i, 1]
+                c = min(c, math.sqrt(dn * dn + de * de) - min_separation_m)
+        out[i] = c if math.isfinite(c) else 1e9
+    return out

@@ -40,6 +40,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from fcdapf_mav.planner import kernels
 from fcdapf_mav.planner.algorithms.contract import PlannerParams, PlanOutput, VehicleStatus
 from fcdapf_mav.planner.algorithms.terms import PotentialTerms
 from fcdapf_mav.planner.algorithms.window import (
@@ -338,27 +339,28 @@ class GridPotentialPlanner(PotentialTerms, ABC):
         approached.
         """
         p = self.params
-        tau = _PROBE_M / p.cruise_speed_m_s
         probe = ctx.pos + _PROBE_M * direction
-        c = np.full(self.n, np.inf)
         if len(self.world.static):
             sd0, sd1 = self.world.static.signed_distance(np.stack([ctx.pos, probe]))
-            use = self.known.known & (sd1 < sd0)
-            c = np.minimum(c, np.where(use, sd0 - self.world.safety_radius_m, np.inf).min(axis=1))
-        if ctx.moving_ne_m.shape[0]:
-            mov1 = ctx.moving_ne_m + ctx.moving_vel_ne_m_s * tau
-            d0 = norm(ctx.pos[:, None, :] - ctx.moving_ne_m[None])
-            ahead = norm(probe[:, None, :] - mov1[None]) < norm(ctx.pos[:, None, :] - mov1[None])
-            use = ctx.moving_visible & ahead
-            c = np.minimum(c, np.where(use, d0 - self.moving_radii_infl_m, np.inf).min(axis=1))
-        if ctx.nb.shape[1]:
-            q0 = ctx.pos[ctx.nb]
-            q1 = q0 + ctx.vel[ctx.nb] * tau
-            d0 = norm(q0 - ctx.pos[:, None, :])
-            ahead = norm(q1 - probe[:, None, :]) < norm(q1 - ctx.pos[:, None, :])
-            use = ctx.nb_mask & ahead
-            c = np.minimum(c, np.where(use, d0 - p.min_separation_m, np.inf).min(axis=1))
-        return np.where(np.isfinite(c), c, 1e9)
+        else:
+            sd0 = sd1 = np.zeros((self.n, 0))
+        return kernels.approach_clearance(
+            ctx.pos,
+            probe,
+            sd0,
+            sd1,
+            self.known.known,
+            self.world.safety_radius_m,
+            np.ascontiguousarray(ctx.moving_ne_m, dtype=np.float64).reshape(-1, 2),
+            np.ascontiguousarray(ctx.moving_vel_ne_m_s, dtype=np.float64).reshape(-1, 2),
+            np.ascontiguousarray(self.moving_radii_infl_m, dtype=np.float64).reshape(-1),
+            np.ascontiguousarray(ctx.moving_visible, dtype=np.bool_).reshape(self.n, -1),
+            ctx.vel,
+            np.ascontiguousarray(ctx.nb, dtype=np.intp).reshape(self.n, -1),
+            np.ascontiguousarray(ctx.nb_mask, dtype=np.bool_).reshape(self.n, -1),
+            p.min_separation_m,
+            _PROBE_M / p.cruise_speed_m_s,
+        )
 
     def _nearest_free(self, i: int, ctx: TickContext) -> np.ndarray:
         """Centre ``(2,)`` of the free cell nearest to vehicle ``i`` (known static obstacles and
