@@ -268,6 +268,13 @@ class FormationDetector:
         self._advance(float(t_s), bool(formed))
         return self.status
 
+    def advance(self, t_s: float, formed: bool) -> float | None:
+        """:meth:`update_formed` for a caller that needs only the start of the current formed
+        interval (the simulator, every step): returns ``status.formed_since_s`` without building
+        the status."""
+        self._advance(float(t_s), bool(formed))
+        return self._since
+
     def _advance(self, t: float, formed: bool) -> None:
         """The state machine: every update, incremental or batch, goes through here."""
         if not math.isfinite(t):

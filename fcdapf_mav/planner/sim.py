@@ -26,7 +26,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from fcdapf_mav.formation_detector import FormationDetector
+from fcdapf_mav.formation_detector import FormationDetector, formed_mask
 from fcdapf_mav.planner import kernels
 from fcdapf_mav.planner.errors import PlannerInputError
 from fcdapf_mav.planner.fuzzy import FuzzySurface
@@ -218,7 +218,7 @@ def simulate(
         s_rec[k] = out.status
         o_rec[k] = out.overridden
         m_rec[k] = moving
-        since = detector.update(t, pos, goals, vel).formed_since_s
+        since = detector.advance(t, bool(formed_mask(pos, goals, detector.criterion, vel)))
         if since is not None and t - since >= hold and t >= moving_done_s:
             exit_reason = "formed"
             break

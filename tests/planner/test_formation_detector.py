@@ -189,3 +189,13 @@ def test_single_sample_fast_path_equals_the_batched_test(dim: int) -> None:
         assert single == batch.tolist() and 0 < sum(single) < 400
         no_speed = [bool(formed_mask(pos[k], slots, crit)) for k in range(400)]
         assert no_speed == formed_mask(pos, slots, crit).tolist()
+
+
+def test_advance_is_update_formed_without_the_status() -> None:
+    rng = np.random.default_rng(5)
+    flags = rng.random(300) < 0.7
+    a, b = FormationDetector(CRIT), FormationDetector(CRIT)
+    for k, f in enumerate(flags):
+        t = 0.1 * (k + 1)
+        assert a.advance(t, bool(f)) == b.update_formed(t, bool(f)).formed_since_s
+    assert a.status == b.status
