@@ -9,6 +9,7 @@ rectangles): convexity keeps the signed distance exact and the visibility-graph 
 
 from __future__ import annotations
 
+import bisect
 import functools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -122,16 +123,21 @@ class MovingObstacle:
             return float("inf")
         return self.start_time_s + length / self.speed_m_s
 
+    @functools.cached_property
+    def _legs_lists(self) -> tuple[list[float], list[float], list[float]]:
+        """``_legs_arrays`` as Python floats (cumulative length, north, east) for
+        :meth:`position_at`, which a simulation calls every step."""
+        w, cum = self._legs_arrays
+        return cum.tolist(), w[:, 0].tolist(), w[:, 1].tolist()
+
     def position_at(self, t_s: float) -> np.ndarray:
         """Position ``(2,)`` (north_m, east_m) at time ``t_s`` (s)."""
-        w, cum = self._legs_arrays
+        cum, north, east = self._legs_lists
         if cum[-1] <= 0.0:
-            return w[0].copy()
+            return np.array([north[0], east[0]])
         s = self.speed_m_s * max(t_s - self.start_time_s, 0.0)
         s = s % cum[-1] if self.loop else min(s, cum[-1])
-        n = float(np.interp(s, cum, w[:, 0]))
-        e = float(np.interp(s, cum, w[:, 1]))
-        return np.array([n, e])
+        return np.array([_interp(s, cum, north), _interp(s, cum, east)])
 
     def velocity_at(self, t_s: float) -> np.ndarray:
         """Velocity ``(2,)`` (m/s) at time ``t_s``: the current leg's direction times the speed."""
@@ -144,6 +150,20 @@ class MovingObstacle:
         leg = int(np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(cum) - 2))
         d = w[leg + 1] - w[leg]
         return d / np.linalg.norm(d) * self.speed_m_s
+
+
+def _interp(x: float, xp: list[float], fp: list[float]) -> float:
+    """``np.interp(x, xp, fp)`` for one finite ``x`` on Python lists, by NumPy's formula and
+    cases (clamped at the ends, exact at a node, slope times offset plus the left value)."""
+    if x > xp[-1]:
+        return fp[-1]
+    if x < xp[0]:
+        return fp[0]
+    j = bisect.bisect_right(xp, x) - 1  # xp[j] <= x < xp[j + 1]
+    if j == len(xp) - 1 or xp[j] == x:
+        return fp[j]
+    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+    return slope * (x - xp[j]) + fp[j]
 
 
 @dataclass(frozen=True, eq=False)

@@ -135,3 +135,15 @@ def test_fuzzy_lookup_matches_numpy_exactly():
     np.testing.assert_array_equal(two_d[0], want[0][:12].reshape(3, 4))
     with pytest.raises(ValueError, match="NaN"):
         s.lookup(np.array([np.nan]), np.array([1.0]), np.array([0.0]))
+
+
+def test_moving_obstacle_interpolation_matches_np_interp_exactly():
+    from fcdapf_mav.planner.obstacles import _interp
+
+    for _ in range(500):
+        n = int(RNG.integers(2, 6))
+        legs = RNG.choice([0.0, 1.0, 2.5, 7.3], n - 1) * RNG.random(n - 1)  # zero-length legs too
+        xp = np.cumsum(np.concatenate([[0.0], legs]))
+        fp = RNG.uniform(-50, 50, n)
+        for x in [*RNG.uniform(-1, xp[-1] + 1, 10), *xp]:
+            assert _interp(float(x), xp.tolist(), fp.tolist()) == float(np.interp(x, xp, fp))
