@@ -282,3 +282,45 @@ def approach_clearance(
                 c = min(c, math.sqrt(dn * dn + de * de) - min_separation_m)
         out[i] = c if math.isfinite(c) else 1e9
     return out
+
+
+@njit(cache=True)
+def moving_window(
+    pos: np.ndarray,
+    centres: np.ndarray,
+    moving: np.ndarray,
+    seen: np.ndarray,
+    moving_vel: np.ndarray,
+    radii: np.ndarray,
+    radii_infl: np.ndarray,
+    sensor_range_m: float,
+    horizon_s: float,
+    half_diagonal_m: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The moving-obstacle part of a tick's context (``GridPotentialPlanner._context``): for
+    positions ``(N, 2)``, window centres ``(N, K, 2)`` and obstacles ``(M, 2)`` (``seen (M,)``;
+    an unseen one at 0 with velocity 0) returns ``visible (N, M)``, the window cells'
+    distance to the inflated discs ``(N, K, M)`` (inf if not visible), the corridor ends
+    ``(M, 2)`` and ``(N, K)`` whether a visible corridor covers the cell."""
+    n, k_cells, m = centres.shape[0], centres.shape[1], moving.shape[0]
+    visible = np.zeros((n, m), dtype=np.bool_)
+    sd = np.full((n, k_cells, m), np.inf)
+    ends = np.empty((m, 2))
+    covered = np.zeros((n, k_cells), dtype=np.bool_)
+    for j in range(m):
+        ends[j, 0] = moving[j, 0] + moving_vel[j, 0] * horizon_s
+        ends[j, 1] = moving[j, 1] + moving_vel[j, 1] * horizon_s
+    for i in range(n):
+        for j in range(m):
+            dn, de = pos[i, 0] - moving[j, 0], pos[i, 1] - moving[j, 1]
+            visible[i, j] = seen[j] and math.sqrt(dn * dn + de * de) - radii[j] <= sensor_range_m
+            if not visible[i, j]:
+                continue
+            for k in range(k_cells):
+                cn, ce = centres[i, k, 0], centres[i, k, 1]
+                dn, de = cn - moving[j, 0], ce - moving[j, 1]
+                sd[i, k, j] = math.sqrt(dn * dn + de * de) - radii_infl[j]
+                d = _segment_distance(cn, ce, moving[j, 0], moving[j, 1], ends[j, 0], ends[j, 1])
+                if d - radii_infl[j] < half_diagonal_m:
+                    covered[i, k] = True
+    return visible, sd, ends, covered

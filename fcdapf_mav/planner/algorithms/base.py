@@ -275,21 +275,29 @@ class GridPotentialPlanner(PotentialTerms, ABC):
         if m:
             seen = np.isfinite(moving).all(axis=1)
             mov = np.where(seen[:, None], moving, 0.0)
-            sd_pos = norm(pos[:, None, :] - mov[None]) - world.moving.radii_m
-            visible = seen[None, :] & (sd_pos <= world.sensor_range_m)
-            diff = centres[:, :, None, :] - mov[None, None]
-            moving_sd = norm(diff) - self.moving_radii_infl_m
-            moving_sd = np.where(visible[:, None, :], moving_sd, np.inf)
             moving_vel = np.zeros((m, 2))
             if self._prev_moving is not None and t_s > self._prev_t:
+                # seen now and at the previous tick: finite both times (the rest is not used)
                 both = seen & np.isfinite(self._prev_moving).all(axis=1)
-                est = (mov - np.nan_to_num(self._prev_moving)) / (t_s - self._prev_t)
+                with np.errstate(invalid="ignore"):
+                    est = (mov - self._prev_moving) / (t_s - self._prev_t)
                 moving_vel[both] = est[both]
             self._prev_moving, self._prev_t = moving.copy(), t_s
-            moving_end = mov + moving_vel * self.corridor_horizon_s
-            corridor_sd = segment_distance(centres, mov, moving_end) - self.moving_radii_infl_m
-            corridor_sd = np.where(visible[:, None, :], corridor_sd, np.inf)
-            blocked = blocked | (corridor_sd < grid.half_diagonal_m).any(axis=-1)
+            # visibility, the window cells' distance to the inflated discs, the corridors the
+            # obstacles sweep over corridor_horizon_s, and the cells those corridors cover
+            visible, moving_sd, moving_end, covered = kernels.moving_window(
+                pos,
+                centres,
+                mov,
+                seen,
+                moving_vel,
+                np.ascontiguousarray(world.moving.radii_m, dtype=np.float64),
+                np.ascontiguousarray(self.moving_radii_infl_m, dtype=np.float64).reshape(-1),
+                world.sensor_range_m,
+                self.corridor_horizon_s,
+                grid.half_diagonal_m,
+            )
+            blocked = blocked | covered
             moving = mov
         else:
             visible = np.zeros((self.n, 0), dtype=bool)
