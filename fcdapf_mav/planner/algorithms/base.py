@@ -249,11 +249,15 @@ class GridPotentialPlanner(PotentialTerms, ABC):
         yaw = np.where(np.isnan(self._yaw), goal_bearing, self._yaw)
         yaw = np.where(speed > p.yaw_hold_speed_m_s, psi, yaw)
         self._yaw = yaw
-        alt = np.full((self.n, 1), -self.world.altitude_m)
+        setpoint = np.empty((self.n, 3))
+        setpoint[:, :2] = safe_sp
+        setpoint[:, 2] = -self.world.altitude_m
+        vel_ff = np.zeros((self.n, 3))
+        vel_ff[:, :2] = vff
         return PlanOutput(
             t_s=float(t_s),
-            setpoint_ned_m=np.hstack([safe_sp, alt]),
-            vel_ff_ned_m_s=np.hstack([vff, np.zeros((self.n, 1))]),
+            setpoint_ned_m=setpoint,
+            vel_ff_ned_m_s=vel_ff,
             yaw_rad=yaw.copy(),
             status=status,
             overridden=overridden,
