@@ -1,7 +1,10 @@
 """Run a sweep on Dask (``dask.distributed``): a local cluster by default, or any scheduler.
 
-The task graph: one ``generate_scenario`` task per scenario still needed, and one ``run_one``
-task per (scenario, algorithm, model) run not yet on disk, depending on its scenario's task. The
+The tasks: one ``generate_scenario`` task per scenario still needed, and one ``run_one`` task per
+(scenario, algorithm, model) run not yet on disk, depending on its scenario's task. They are
+submitted as a sliding window, ``WINDOW_PER_WORKER`` runs in flight per worker, scenario by
+scenario: the scheduler and the client hold a few dozen tasks however long the sweep (all 8,800
+of a 2,000-scenario sweep at once cost the client most of a core and a gigabyte a minute). The
 client collects rows as they finish and writes them in Parquet parts (``store``) every
 ``flush_every`` rows or ``flush_interval_s``, whichever comes first, and at the end.
 
@@ -12,7 +15,7 @@ client collects rows as they finish and writes them in Parquet parts (``store``)
   ``distributed.scheduler.allowed-failures`` worker deaths), and results already gathered are
   safe in the client. A run that keeps killing workers is reported as ``lost`` and not written,
   so the next resume retries it.
-* **Stop** (``stop`` event set, e.g. by Ctrl-C in the CLI): pending tasks are cancelled, the
+* **Stop** (``stop`` event set, e.g. by Ctrl-C in the CLI): the runs in flight are cancelled, the
   buffered rows are written, the cluster is closed.
 
 Only loopback addresses are used by the local cluster (``127.0.0.1``).
@@ -20,7 +23,9 @@ Only loopback addresses are used by the local cluster (``127.0.0.1``).
 
 from __future__ import annotations
 
+import collections
 import hashlib
+import itertools
 import json
 import logging
 import os
@@ -38,6 +43,10 @@ from fcdapf_mav.sweep.store import ResultStore
 from fcdapf_mav.sweep.task import run_one
 
 logger = logging.getLogger(__name__)
+
+WINDOW_PER_WORKER = 4
+"""Runs in flight per worker: enough that no worker waits for the client, few enough that the
+scheduler's and the client's bookkeeping stays small."""
 
 
 @dataclass(frozen=True)
@@ -134,43 +143,47 @@ def run_sweep(
         dynamic_ncols=True,
     )
     try:
-        gens: dict[int, Any] = {}
-        runs: dict[Any, RunKey] = {}
         # keys unique to this sweep and folder: a shared scheduler never mixes two sweeps' tasks
         ident = json.dumps([spec.identity(), str(Path(out_dir).resolve())], sort_keys=True)
         tag = hashlib.sha256(ident.encode()).hexdigest()[:12]
-        for k in todo:
-            if k.scenario_index not in gens:
-                gens[k.scenario_index] = client.submit(
-                    generate_scenario,
-                    spec.generator,
-                    spec.sim,
-                    spec.seed,
-                    k.scenario_index,
-                    key=f"gen-{tag}-{k.scenario_index}",
+        todo.sort(key=lambda k: k.scenario_index)  # scenario-major: one scenario task at a time
+        left = collections.Counter(k.scenario_index for k in todo)
+        gens: dict[int, Any] = {}
+        queue = iter(todo)
+        window = max(1, WINDOW_PER_WORKER * n_workers)
+        runs: dict[Any, RunKey] = {}
+
+        def submit_more() -> None:
+            for k in itertools.islice(queue, window - len(runs)):
+                i = k.scenario_index
+                if i not in gens:
+                    gens[i] = client.submit(
+                        generate_scenario,
+                        spec.generator,
+                        spec.sim,
+                        spec.seed,
+                        i,
+                        key=f"gen-{tag}-{i}",
+                    )
+                fut = client.submit(
+                    run_one, gens[i], k.algorithm, k.model, key=f"run-{tag}-{k.run_id}"
                 )
-            fut = client.submit(
-                run_one,
-                gens[k.scenario_index],
-                k.algorithm,
-                k.model,
-                key=f"run-{tag}-{k.run_id}",
-            )
-            runs[fut] = k
-        gens.clear()  # each run holds its scenario's future; released with the last run
-        pending = set(runs)
+                runs[fut] = k
+                left[i] -= 1
+                if not left[i]:
+                    del gens[i]  # its runs hold the scenario's future; released with the last
+
+        submit_more()
         last_flush = time.monotonic()
-        while pending:
+        while runs:
             if stop.is_set():
-                logger.info("stop requested: cancelling %d pending runs", len(pending))
-                client.cancel(list(pending))
+                logger.info("stop requested: cancelling %d runs in flight", len(runs))
+                client.cancel(list(runs))
                 break
             try:
-                finished, pending_now = wait(
-                    list(pending), timeout=0.5, return_when="FIRST_COMPLETED"
-                )
+                finished, _ = wait(list(runs), timeout=0.5, return_when="FIRST_COMPLETED")
             except TimeoutError:
-                finished, pending_now = set(), pending
+                finished = set()
             for fut in finished:
                 k = runs.pop(fut)
                 row = _row_of(fut, k)
@@ -185,7 +198,7 @@ def run_sweep(
                 fut.release()
                 bar.update(1)
                 bar.set_postfix(errors=errors, lost=lost, refresh=False)
-            pending = set(pending_now)
+            submit_more()
             now = time.monotonic()
             if store.buffered >= flush_every or (
                 store.buffered and now - last_flush >= flush_interval_s

@@ -146,3 +146,23 @@ def test_a_killed_worker_loses_only_its_run_in_flight(cluster, tiny_spec, tmp_pa
         assert victim not in client.run(os.getpid).values()
     finally:
         client.close()
+
+
+def test_a_window_of_one_run_per_worker_still_runs_everything(
+    cluster, tiny_spec, tmp_path, monkeypatch
+) -> None:
+    """The sliding window refills as runs finish, across scenarios (2 runs in flight here)."""
+    from fcdapf_mav.sweep import engine
+
+    monkeypatch.setattr(engine, "WINDOW_PER_WORKER", 1)
+    seen: list[str] = []
+    out = run_sweep(
+        tiny_spec,
+        tmp_path,
+        scheduler=cluster.scheduler_address,
+        on_result=lambda row: seen.append(row["run_id"]),
+    )
+    keys = sorted(k.run_id for k in tiny_spec.run_keys())
+    assert (out.completed, out.lost, out.stopped) == (len(keys), 0, False)
+    assert sorted(seen) == sorted(_ids(tmp_path)) == keys
+    assert {r["status"] for r in read_runs(tmp_path).to_pylist()} == {"ok"}
