@@ -20,6 +20,13 @@ import numpy as np
 from numba import njit
 
 
+@njit(cache=True, inline="always")
+def _dist(an: float, ae: float, bn: float, be: float) -> float:
+    """``|a - b|`` of two north/east points: ``sqrt(dn^2 + de^2)``, as ``np.linalg.norm``."""
+    dn, de = an - bn, ae - be
+    return math.sqrt(dn * dn + de * de)
+
+
 @njit(cache=True)
 def circle_signed_distance(
     points: np.ndarray, centres: np.ndarray, radii: np.ndarray
@@ -29,9 +36,7 @@ def circle_signed_distance(
     out = np.empty((n_p, n_m))
     for i in range(n_p):
         for j in range(n_m):
-            dn = points[i, 0] - centres[j, 0]
-            de = points[i, 1] - centres[j, 1]
-            out[i, j] = math.sqrt(dn * dn + de * de) - radii[j]
+            out[i, j] = _dist(points[i, 0], points[i, 1], centres[j, 0], centres[j, 1]) - radii[j]
     return out
 
 
@@ -44,9 +49,7 @@ def _segment_distance(pn: float, pe: float, an: float, ae: float, bn: float, be:
         t = min(max((apn * abn + ape * abe) / denom, 0.0), 1.0)
     else:
         t = 0.0
-    dn = pn - (an + t * abn)
-    de = pe - (ae + t * abe)
-    return math.sqrt(dn * dn + de * de)
+    return _dist(pn, pe, an + t * abn, ae + t * abe)
 
 
 @njit(cache=True)
@@ -131,9 +134,8 @@ def safe_points(
             for j in range(moving.shape[0]):
                 if not visible[i, j]:
                     continue
-                dn = points[i, 0] - moving[j, 0]
-                de = points[i, 1] - moving[j, 1]
-                if not math.sqrt(dn * dn + de * de) - radii_infl[j] >= 0.0:
+                d = _dist(points[i, 0], points[i, 1], moving[j, 0], moving[j, 1])
+                if not d - radii_infl[j] >= 0.0:
                     ok = False
                     break
         out[i] = ok
@@ -264,22 +266,18 @@ def approach_clearance(
                 continue
             m1n = moving[j, 0] + moving_vel[j, 0] * tau
             m1e = moving[j, 1] + moving_vel[j, 1] * tau
-            an, ae = probe[i, 0] - m1n, probe[i, 1] - m1e
-            bn, be = pos[i, 0] - m1n, pos[i, 1] - m1e
-            if math.sqrt(an * an + ae * ae) < math.sqrt(bn * bn + be * be):
-                dn, de = pos[i, 0] - moving[j, 0], pos[i, 1] - moving[j, 1]
-                c = min(c, math.sqrt(dn * dn + de * de) - radii_infl[j])
+            if _dist(probe[i, 0], probe[i, 1], m1n, m1e) < _dist(pos[i, 0], pos[i, 1], m1n, m1e):
+                d = _dist(pos[i, 0], pos[i, 1], moving[j, 0], moving[j, 1])
+                c = min(c, d - radii_infl[j])
         for k in range(nb.shape[1]):
             if not nb_mask[i, k]:
                 continue
             q = nb[i, k]
             q1n = pos[q, 0] + vel[q, 0] * tau
             q1e = pos[q, 1] + vel[q, 1] * tau
-            an, ae = q1n - probe[i, 0], q1e - probe[i, 1]
-            bn, be = q1n - pos[i, 0], q1e - pos[i, 1]
-            if math.sqrt(an * an + ae * ae) < math.sqrt(bn * bn + be * be):
-                dn, de = pos[q, 0] - pos[i, 0], pos[q, 1] - pos[i, 1]
-                c = min(c, math.sqrt(dn * dn + de * de) - min_separation_m)
+            if _dist(q1n, q1e, probe[i, 0], probe[i, 1]) < _dist(q1n, q1e, pos[i, 0], pos[i, 1]):
+                d = _dist(pos[q, 0], pos[q, 1], pos[i, 0], pos[i, 1])
+                c = min(c, d - min_separation_m)
         out[i] = c if math.isfinite(c) else 1e9
     return out
 
@@ -312,14 +310,13 @@ def moving_window(
         ends[j, 1] = moving[j, 1] + moving_vel[j, 1] * horizon_s
     for i in range(n):
         for j in range(m):
-            dn, de = pos[i, 0] - moving[j, 0], pos[i, 1] - moving[j, 1]
-            visible[i, j] = seen[j] and math.sqrt(dn * dn + de * de) - radii[j] <= sensor_range_m
+            d = _dist(pos[i, 0], pos[i, 1], moving[j, 0], moving[j, 1])
+            visible[i, j] = seen[j] and d - radii[j] <= sensor_range_m
             if not visible[i, j]:
                 continue
             for k in range(k_cells):
                 cn, ce = centres[i, k, 0], centres[i, k, 1]
-                dn, de = cn - moving[j, 0], ce - moving[j, 1]
-                sd[i, k, j] = math.sqrt(dn * dn + de * de) - radii_infl[j]
+                sd[i, k, j] = _dist(cn, ce, moving[j, 0], moving[j, 1]) - radii_infl[j]
                 d = _segment_distance(cn, ce, moving[j, 0], moving[j, 1], ends[j, 0], ends[j, 1])
                 if d - radii_infl[j] < half_diagonal_m:
                     covered[i, k] = True

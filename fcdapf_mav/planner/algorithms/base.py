@@ -95,7 +95,8 @@ class GridPotentialPlanner(PotentialTerms, ABC):
         self.k_vehicle = self._per_vehicle("k_vehicle", k_vehicle, pp.k_vehicle)
         self.k_static = world.static.k_repulsion(pp.k_obstacle)
         self.k_moving = world.moving.k_repulsion(pp.k_moving)
-        self.moving_radii_infl_m = world.moving.radii_m + world.safety_radius_m
+        self.moving_radii_m = world.moving.radii_m
+        self.moving_radii_infl_m = self.moving_radii_m + world.safety_radius_m
         self.surface = surface or default_surface()
         self.known = KnownMaps(world, self.n)
         self.goals_ne_m = goals
@@ -295,8 +296,8 @@ class GridPotentialPlanner(PotentialTerms, ABC):
                 mov,
                 seen,
                 moving_vel,
-                np.ascontiguousarray(world.moving.radii_m, dtype=np.float64),
-                np.ascontiguousarray(self.moving_radii_infl_m, dtype=np.float64).reshape(-1),
+                self.moving_radii_m,
+                self.moving_radii_infl_m,
                 world.sensor_range_m,
                 self.corridor_horizon_s,
                 grid.half_diagonal_m,
@@ -365,7 +366,7 @@ class GridPotentialPlanner(PotentialTerms, ABC):
             self.world.safety_radius_m,
             np.ascontiguousarray(ctx.moving_ne_m, dtype=np.float64).reshape(-1, 2),
             np.ascontiguousarray(ctx.moving_vel_ne_m_s, dtype=np.float64).reshape(-1, 2),
-            np.ascontiguousarray(self.moving_radii_infl_m, dtype=np.float64).reshape(-1),
+            self.moving_radii_infl_m,
             np.ascontiguousarray(ctx.moving_visible, dtype=np.bool_).reshape(self.n, -1),
             ctx.vel,
             np.ascontiguousarray(ctx.nb, dtype=np.intp).reshape(self.n, -1),
