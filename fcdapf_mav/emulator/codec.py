@@ -38,9 +38,10 @@ from __future__ import annotations
 
 import hashlib
 import hmac
+import operator
 import struct
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -81,6 +82,7 @@ SIGNING_NEW_STREAM_WINDOW = 6_000_000
 _HDR_V2 = struct.Struct("<BBBBBBBHB")
 _CRC = struct.Struct("<H")
 _SIG_TS = struct.Struct("<Q")
+_CRC_EXTRA_BYTE = tuple(bytes((b,)) for b in range(256))
 
 MSG_CLASSES: dict[int, type[mavlink.MAVLink_message]] = dict(mavlink.mavlink_map)
 """Message id -> pymavlink class for every message of the dialect."""
@@ -255,7 +257,17 @@ class PayloadPacker:
     of each declared field) and ``lengths`` (items per wire slot) describe it.
     """
 
-    __slots__ = ("_arrays", "_nfields", "_slot_of", "_struct", "crc_extra", "msgid", "name")
+    __slots__ = (
+        "_arrays",
+        "_has_arrays",
+        "_nfields",
+        "_slot_of",
+        "_struct",
+        "_wire",
+        "crc_extra",
+        "msgid",
+        "name",
+    )
 
     def __init__(self, cls: type[mavlink.MAVLink_message]) -> None:
         self.msgid: int = cls.id
@@ -266,17 +278,28 @@ class PayloadPacker:
         # decl index -> wire slot; wire slots in order; slot length > 1 means a numeric array
         self._slot_of = list(cls.orders)
         self._arrays = [length > 1 for length in cls.lengths]
+        self._has_arrays = any(self._arrays)
+        # The wire order is one C-level gather of the declared values: telemetry is packed
+        # several hundred times per vehicle-second, and a Python loop over the fields was the
+        # emulator's largest single cost at full speed.
+        decl_of_slot = [0] * self._nfields
+        for decl, slot in enumerate(self._slot_of):
+            decl_of_slot[slot] = decl
+        gather = operator.itemgetter(*decl_of_slot)
+        self._wire: Callable[[Sequence[Any]], tuple[Any, ...]] = (
+            gather if self._nfields > 1 else lambda v, g=gather: (g(v),)
+        )
 
     def pack(self, values: Sequence[Any]) -> bytes:
         """Wire payload (not truncated) for field ``values`` in declaration order."""
         if len(values) != self._nfields:
             raise ValueError(f"{self.name}: {len(values)} values, expected {self._nfields}")
-        wire: list[Any] = [None] * self._nfields
-        for decl, slot in enumerate(self._slot_of):
-            wire[slot] = values[decl]
+        wire = self._wire(values)
+        if not self._has_arrays:
+            return self._struct.pack(*wire)
         flat: list[Any] = []
-        for slot, v in enumerate(wire):
-            if self._arrays[slot]:
+        for v, is_array in zip(wire, self._arrays, strict=True):
+            if is_array:
                 flat.extend(v)
             else:
                 flat.append(v)
@@ -307,16 +330,14 @@ def frame_v2(
 ) -> bytes:
     """A complete MAVLink 2 frame; trailing zero bytes of the payload are truncated (as the spec
     allows) and, with ``signing``, the frame is signed."""
-    n = len(payload)
-    while n > 1 and payload[n - 1] == 0:
-        n -= 1
-    if n != len(payload):
-        payload = payload[:n]
+    # trailing zeros go (at least one byte stays): rstrip runs in C, a byte loop did not
+    body_payload = payload.rstrip(b"\x00") or payload[:1]
+    n = len(body_payload)
     incompat = IFLAG_SIGNED if signing is not None else 0
     head = _HDR_V2.pack(STX_V2, n, incompat, 0, seq, sysid, compid, msgid & 0xFFFF, msgid >> 16)
-    body = head + payload
-    crc = crc16_mcrf4xx(body[1:])
-    crc = crc16_mcrf4xx(bytes((crc_extra,)), crc)
+    body = head + body_payload
+    # the checksum runs over everything after the magic byte, then the message's CRC_EXTRA
+    crc = crc16_mcrf4xx(body[1:] + _CRC_EXTRA_BYTE[crc_extra])
     out = body + _CRC.pack(crc)
     if signing is not None:
         out += signing.signature_block(out)

@@ -12,7 +12,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 from fcdapf_mav.emulator import telemetry as tm
-from fcdapf_mav.emulator.codec import Frame, SigningState, frame_v2, packer
+from fcdapf_mav.emulator.codec import Frame, PayloadPacker, SigningState, frame_v2, packer
 from fcdapf_mav.emulator.link import Link
 from fcdapf_mav.emulator.params import ParamTable
 
@@ -34,10 +34,14 @@ class Outbound:
     snapshot: Callable[[], tm.Snapshot]
     """This vehicle now, in MAVLink units."""
 
-    def _emit(self, link: Link, msgid: int, crc_extra: int, name: str, values: list) -> None:
-        payload = packer(name).pack(values)
+    def _emit(self, link: Link, p: PayloadPacker, values: list) -> None:
+        """Frame message ``p`` with field ``values`` and queue it on ``link``."""
         seq = link.next_seq()
-        link.queue(frame_v2(msgid, crc_extra, payload, seq, self.sysid, self.compid, self.signing))
+        link.queue(
+            frame_v2(
+                p.msgid, p.crc_extra, p.pack(values), seq, self.sysid, self.compid, self.signing
+            )
+        )
         self.counters.tx_frames += 1
 
     def notice(self, text: str, severity: int = 2) -> None:
@@ -48,8 +52,7 @@ class Outbound:
 
     def send(self, link: Link, name: str, values: list) -> None:
         """Queue message ``name`` with field ``values`` (declaration order) on ``link``."""
-        p = packer(name)
-        self._emit(link, p.msgid, p.crc_extra, name, values)
+        self._emit(link, packer(name), values)
 
     def ack(self, link: Link, frame: Frame, command: int, result: int) -> None:
         """COMMAND_ACK of ``command`` with ``result`` to the sender of ``frame``."""

@@ -31,7 +31,17 @@ NOMINAL_CELL_V = 3.7
 
 
 def fill_snapshot(v: EmulatedVehicle, s: tm.Snapshot) -> None:
-    """Write vehicle ``v`` as it is now into ``s``, in MAVLink units and frames.
+    """Write vehicle ``v`` as it is now into ``s``, in MAVLink units and frames: its motion
+    (:func:`fill_kinematics`) and its status (:func:`fill_status`)."""
+    fill_kinematics(v, s)
+    fill_status(v, s)
+
+
+def fill_kinematics(v: EmulatedVehicle, s: tm.Snapshot) -> None:
+    """The fields of :data:`~fcdapf_mav.emulator.telemetry.KINEMATIC_FIELDS`: time, position
+    (local and geodetic), velocity, attitude and rates, home altitude, local validity. The
+    high-rate streams (ATTITUDE at 100 Hz, ...) read only these, so the scheduler fills the rest
+    only on the ticks a status stream is due.
 
     A vehicle whose physics failed (a non-finite state, counted in ``physics_errors``; the
     fleet no longer integrates it) keeps reporting the last state it had, at the current time.
@@ -42,7 +52,11 @@ def fill_snapshot(v: EmulatedVehicle, s: tm.Snapshot) -> None:
     s.boot_ms = int(t * 1000.0) & 0xFFFFFFFF
     s.usec = int(t * 1e6)
     s.unix_usec = int((v.start_unix_s + t) * 1e6)
-    if not all(math.isfinite(x) for x in row):
+    s.home_alt_m = v.home.alt_m
+    s.local_valid = v.position_valid or v.flavour.local_position_before_ready
+    # one C-level sum instead of twelve isfinite calls: NaN or inf anywhere makes it non-finite
+    # (a finite state large enough to overflow the sum is far outside any map, and held too)
+    if not math.isfinite(sum(row)):
         return
     s.north_m, s.east_m, s.down_m = row[X], row[X + 1], row[X + 2]
     s.vn_m_s, s.ve_m_s, s.vd_m_s = row[VN], row[VN + 1], row[VN + 2]
@@ -50,9 +64,14 @@ def fill_snapshot(v: EmulatedVehicle, s: tm.Snapshot) -> None:
     s.p_rad_s, s.q_rad_s, s.r_rad_s = row[9], row[10], row[11]
     lat, lon, alt = ned_to_geodetic(s.north_m, s.east_m, s.down_m, v.origin)
     s.lat_e7, s.lon_e7, s.alt_amsl_m = round(lat * 1e7), round(lon * 1e7), alt
+
+
+def fill_status(v: EmulatedVehicle, s: tm.Snapshot) -> None:
+    """Every field that is not kinematic (modes, health, battery, home, target, link errors);
+    :func:`fill_kinematics` must have run for the same instant (the target echo reads the
+    position)."""
     s.home_lat_e7 = round(v.home.lat_deg * 1e7)
     s.home_lon_e7 = round(v.home.lon_deg * 1e7)
-    s.home_alt_m = v.home.alt_m
     s.home_ned_m = v.home_local_ned_m
     s.autopilot = v.flavour.autopilot
     armed = v.armed
@@ -64,7 +83,6 @@ def fill_snapshot(v: EmulatedVehicle, s: tm.Snapshot) -> None:
     s.landed_state = landed_state(v)
     s.vtol_state = v.flavour.vtol_state
     ready = v.position_valid
-    s.local_valid = ready or v.flavour.local_position_before_ready
     not_ready = tm.SENSORS_PRESENT & ~tm.SENSORS_NOT_READY
     s.sensors_health = tm.SENSORS_PRESENT if ready else not_ready
     s.gps_fix = 3 if ready else 1
@@ -136,6 +154,8 @@ __all__ = [
     "battery",
     "battery_capacity_mah",
     "battery_cells",
+    "fill_kinematics",
     "fill_snapshot",
+    "fill_status",
     "landed_state",
 ]

@@ -16,7 +16,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from fcdapf_mav.emulator.codec import packer
+from fcdapf_mav.emulator.codec import PayloadPacker, packer
 
 UINT16_MAX = 65535
 INT16_MAX = 32767
@@ -110,6 +110,17 @@ class Snapshot:
     target: tuple[int, int, tuple[float, ...]] | None = None
     """Last accepted setpoint: (frame, type_mask, (x, y, z, vx, vy, vz, afx, afy, afz, yaw,
     yaw_rate)) in local NED of this vehicle."""
+
+
+KINEMATIC_FIELDS: frozenset[str] = frozenset(
+    (
+        "t_s", "boot_ms", "usec", "unix_usec", "north_m", "east_m", "down_m", "vn_m_s",
+        "ve_m_s", "vd_m_s", "roll_rad", "pitch_rad", "yaw_rad", "p_rad_s", "q_rad_s", "r_rad_s",
+        "lat_e7", "lon_e7", "alt_amsl_m", "home_alt_m", "local_valid",
+    )
+)  # fmt: skip
+"""The Snapshot fields ``snapshot.fill_kinematics`` writes; a stream whose ``status`` is False
+reads no other (tests/emulator/test_snapshot_split.py checks each)."""
 
 
 def quaternion_from_euler(roll: float, pitch: float, yaw: float) -> tuple[float, ...]:
@@ -313,25 +324,27 @@ class StreamDef:
     encode: Encoder
     px4_hz: float
     ardupilot_hz: float
+    status: bool = True
+    """The encoder reads status fields, not only :data:`KINEMATIC_FIELDS`."""
 
 
 STREAMS: tuple[StreamDef, ...] = (
     StreamDef("HEARTBEAT", enc_heartbeat, 1.0, 1.0),
     StreamDef("SYS_STATUS", enc_sys_status, 5.0, 0.0),
-    StreamDef("SYSTEM_TIME", enc_system_time, 1.0, 0.0),
+    StreamDef("SYSTEM_TIME", enc_system_time, 1.0, 0.0, status=False),
     StreamDef("GPS_RAW_INT", enc_gps_raw_int, 10.0, 0.0),
-    StreamDef("ATTITUDE", enc_attitude, 100.0, 0.0),
-    StreamDef("ATTITUDE_QUATERNION", enc_attitude_quaternion, 50.0, 0.0),
-    StreamDef("LOCAL_POSITION_NED", enc_local_position_ned, 30.0, 0.0),
-    StreamDef("GLOBAL_POSITION_INT", enc_global_position_int, 50.0, 0.0),
+    StreamDef("ATTITUDE", enc_attitude, 100.0, 0.0, status=False),
+    StreamDef("ATTITUDE_QUATERNION", enc_attitude_quaternion, 50.0, 0.0, status=False),
+    StreamDef("LOCAL_POSITION_NED", enc_local_position_ned, 30.0, 0.0, status=False),
+    StreamDef("GLOBAL_POSITION_INT", enc_global_position_int, 50.0, 0.0, status=False),
     StreamDef("VFR_HUD", enc_vfr_hud, 10.0, 0.0),
-    StreamDef("ALTITUDE", enc_altitude, 10.0, 0.0),
+    StreamDef("ALTITUDE", enc_altitude, 10.0, 0.0, status=False),
     StreamDef("BATTERY_STATUS", enc_battery_status, 0.5, 0.0),
     StreamDef("EXTENDED_SYS_STATE", enc_extended_sys_state, 5.0, 0.0),
     StreamDef("HOME_POSITION", enc_home_position, 0.5, 0.0),
     StreamDef("POSITION_TARGET_LOCAL_NED", enc_position_target_local_ned, 10.0, 0.0),
     StreamDef("EKF_STATUS_REPORT", enc_ekf_status_report, 0.0, 0.0),
-    StreamDef("TIMESYNC", enc_timesync, 10.0, 0.1),
+    StreamDef("TIMESYNC", enc_timesync, 10.0, 0.1, status=False),
 )
 STREAMS_BY_ID: dict[int, StreamDef] = {packer(d.name).msgid: d for d in STREAMS}
 STREAMS_BY_NAME: dict[str, StreamDef] = {d.name: d for d in STREAMS}
@@ -356,8 +369,7 @@ AP_DATA_STREAM_GROUPS[0] = tuple(
 @dataclass(slots=True)
 class _Stream:
     defn: StreamDef
-    msgid: int
-    crc_extra: int
+    packer: PayloadPacker
     interval_s: float
     next_due_s: float
 
@@ -373,11 +385,14 @@ class StreamTable:
     flavour: str
     overrides_hz: dict[str, float] = field(default_factory=dict)
     _streams: dict[str, _Stream] = field(default_factory=dict)
+    _active: list[_Stream] = field(default_factory=list)
+    """The streams with a rate, in STREAMS order: ``due`` runs every tick and skips the rest."""
+    due_needs_status: bool = False
+    """Whether a stream of the last ``due`` list reads status fields (``StreamDef.status``)."""
 
     def __post_init__(self) -> None:
         for d in STREAMS:
-            p = packer(d.name)
-            s = _Stream(d, p.msgid, p.crc_extra, 0.0, 0.0)
+            s = _Stream(d, packer(d.name), 0.0, 0.0)
             self._streams[d.name] = s
             self.set_default(d.name)
 
@@ -398,6 +413,7 @@ class StreamTable:
         s.interval_s = 1.0 / hz if hz > 0 else 0.0
         if now_s is not None:
             s.next_due_s = now_s
+        self._active = [x for x in self._streams.values() if x.interval_s > 0.0]
         return None
 
     def interval_us(self, name: str) -> int:
@@ -406,17 +422,21 @@ class StreamTable:
         return round(s.interval_s * 1e6) if s.interval_s > 0 else -1
 
     def due(self, t_s: float) -> list[_Stream]:
-        """Streams to send at tick time ``t_s`` (their next due time is advanced)."""
+        """Streams to send at tick time ``t_s`` (their next due time is advanced); sets
+        :attr:`due_needs_status`."""
         out = []
-        eps = 1e-9
-        for s in self._streams.values():
-            iv = s.interval_s
-            if iv <= 0.0 or t_s + eps < s.next_due_s:
+        status = False
+        reached = t_s + 1e-9
+        for s in self._active:
+            if reached < s.next_due_s:
                 continue
             out.append(s)
+            status = status or s.defn.status
+            iv = s.interval_s
             s.next_due_s += iv
-            if s.next_due_s <= t_s + eps:
+            if s.next_due_s <= reached:
                 s.next_due_s = t_s + iv
+        self.due_needs_status = status
         return out
 
     def streams(self) -> dict[str, _Stream]:
@@ -426,6 +446,7 @@ class StreamTable:
 
 __all__ = [
     "AP_DATA_STREAM_GROUPS",
+    "KINEMATIC_FIELDS",
     "SENSORS_NOT_READY",
     "SENSORS_PRESENT",
     "STREAMS",

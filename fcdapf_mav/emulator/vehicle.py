@@ -37,7 +37,7 @@ from fcdapf_mav.emulator.modes import FlightMode, ModeKind
 from fcdapf_mav.emulator.outbound import Outbound
 from fcdapf_mav.emulator.params import ParamSetError, ParamTable
 from fcdapf_mav.emulator.setpoints import Setpoint
-from fcdapf_mav.emulator.snapshot import fill_snapshot
+from fcdapf_mav.emulator.snapshot import fill_kinematics, fill_status
 from fcdapf_mav.geo import GeoPoint, ned_to_geodetic
 from fcdapf_mav.state import PSI, X
 
@@ -146,6 +146,7 @@ class EmulatedVehicle(Outbound):
         self._param_queue: deque[tuple[Link, int]] = deque()
         self._snap = tm.Snapshot()
         self._snap_t = -1.0
+        self._snap_status_t = -1.0
         self.omega_max_sq = 4.0 * config.airframe.omega_max**2
         """Largest sum of squared rotor speeds (rad^2/s^2): VFR_HUD throttle 100 %."""
 
@@ -359,22 +360,28 @@ class EmulatedVehicle(Outbound):
             link, idx = self._param_queue.popleft()
             self.send_param(link, self.params.names[idx])
         for link in self.links:
-            due = self.streams[id(link)].due(t_s)
+            table = self.streams[id(link)]
+            due = table.due(t_s)
             if not due:
                 continue
-            snap = self.snapshot()
+            snap = self.snapshot(status=table.due_needs_status)
             for s in due:
                 values = s.defn.encode(snap)
                 if values is not None:
-                    self._emit(link, s.msgid, s.crc_extra, s.defn.name, values)
+                    self._emit(link, s.packer, values)
 
     # --- telemetry ------------------------------------------------------------------------------
-    def snapshot(self) -> tm.Snapshot:
-        """This vehicle now, in MAVLink units (cached per vehicle time)."""
-        if self._snap_t == self.t_s:
-            return self._snap
-        fill_snapshot(self, self._snap)
-        self._snap_t = self.t_s
+    def snapshot(self, status: bool = True) -> tm.Snapshot:
+        """This vehicle now, in MAVLink units (cached per vehicle time). ``status=False``: only
+        the kinematic fields are current (``tm.KINEMATIC_FIELDS``; what the high-rate streams
+        read), the others may be from an earlier tick."""
+        t = self.t_s
+        if self._snap_t != t:
+            fill_kinematics(self, self._snap)
+            self._snap_t = t
+        if status and self._snap_status_t != t:
+            fill_status(self, self._snap)
+            self._snap_status_t = t
         return self._snap
 
     def dropped_total(self) -> int:

@@ -1,0 +1,80 @@
+"""The scheduler fills a vehicle's status only on the ticks a status stream is due: every stream
+marked ``status=False`` must read kinematic fields only, and ``fill_kinematics`` must write
+exactly those fields."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from fcdapf_mav.control.api import Behaviour
+from fcdapf_mav.emulator import emulated_vehicles
+from fcdapf_mav.emulator import telemetry as tm
+from fcdapf_mav.emulator.snapshot import fill_kinematics, fill_snapshot
+
+
+class _Poison:
+    """A field value no encoder can use: any arithmetic, comparison, format or test raises."""
+
+    def _fail(self, *_a: object, **_k: object) -> None:
+        raise AssertionError("a status field was read")
+
+    __add__ = __radd__ = __sub__ = __rsub__ = __mul__ = __rmul__ = _fail
+    __truediv__ = __rtruediv__ = __and__ = __rand__ = __or__ = __ror__ = _fail
+    __lt__ = __le__ = __gt__ = __ge__ = __bool__ = __int__ = __float__ = _fail
+    __index__ = __iter__ = __round__ = __neg__ = __format__ = _fail
+
+
+POISON = _Poison()
+FIELDS = [f.name for f in dataclasses.fields(tm.Snapshot)]
+
+
+def _flying_vehicle_snapshots():
+    """A full and a kinematic-only snapshot of one flying emulated vehicle at the same tick; the
+    kinematic one starts with every field poisoned."""
+    with emulated_vehicles(n=1, clock="manual") as fleet:
+        emu = fleet.emulator
+        emu.advance(2.5)  # boot: position valid
+
+        def go(e) -> None:
+            v = e.vehicles[0]
+            v.arm(force=True)
+            v.set_behaviour(Behaviour.TAKEOFF, alt_m=4.0)
+
+        emu.call(go)
+        emu.advance(2.0)
+
+        def take(e):
+            v = e.vehicles[0]
+            full = tm.Snapshot()
+            fill_snapshot(v, full)
+            kin = tm.Snapshot(**{name: POISON for name in FIELDS})
+            fill_kinematics(v, kin)
+            return full, kin
+
+        return emu.call(take)
+
+
+def test_fill_kinematics_writes_exactly_the_kinematic_fields():
+    full, kin = _flying_vehicle_snapshots()
+    written = {name for name in FIELDS if getattr(kin, name) is not POISON}
+    assert written == set(tm.KINEMATIC_FIELDS)
+    for name in tm.KINEMATIC_FIELDS:
+        assert getattr(kin, name) == getattr(full, name), name
+    assert full.down_m < -1.0  # it was flying: the comparison is about real numbers
+
+
+@pytest.mark.parametrize("defn", [d for d in tm.STREAMS if not d.status], ids=lambda d: d.name)
+def test_a_kinematic_stream_reads_no_status_field(defn):
+    full, kin = _flying_vehicle_snapshots()
+    assert defn.encode(kin) == defn.encode(full)
+
+
+def test_the_status_streams_do_read_status():
+    """The flag is not vacuous: each stream marked ``status=True`` fails on a poisoned status."""
+    full, kin = _flying_vehicle_snapshots()
+    for defn in (d for d in tm.STREAMS if d.status):
+        with pytest.raises((AssertionError, TypeError)):
+            values = defn.encode(kin)
+            assert values == defn.encode(full)
