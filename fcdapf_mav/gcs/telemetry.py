@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
@@ -104,8 +104,19 @@ class VehicleState:
         return self.packets / total if total else 0.0
 
     def with_(self, **changes: object) -> VehicleState:
-        """A copy with ``changes`` applied."""
-        return replace(self, **changes)
+        """A copy with ``changes`` applied (``TypeError`` for a name that is not a field).
+
+        What ``dataclasses.replace`` does, without its call of ``__init__`` over every field:
+        each received message makes one or two copies, and ``replace`` was the largest cost of
+        a link thread's receive path (about 10 us against 1-2 us here)."""
+        if not _STATE_FIELDS.issuperset(changes):
+            unknown = ", ".join(sorted(set(changes) - _STATE_FIELDS))
+            raise TypeError(f"VehicleState has no field {unknown}")
+        new = object.__new__(VehicleState)
+        d = new.__dict__
+        d.update(self.__dict__)
+        d.update(changes)
+        return new
 
     def describe(self) -> str:
         """One-line description for error messages and logs."""
@@ -115,6 +126,9 @@ class VehicleState:
             f"mode {self.mode or '?'}, {'armed' if self.armed else 'disarmed'}, {pos}, "
             f"gps fix {self.gps_fix_type}, health 0x{self.sensors_health:08x}"
         )
+
+
+_STATE_FIELDS = frozenset(f.name for f in fields(VehicleState))
 
 
 def _finite(*values: float) -> bool:

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
+import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from fcdapf_mav.gcs.telemetry import VehicleState, decode_into
@@ -38,3 +40,16 @@ def test_nan_position_or_attitude_is_dropped_and_counted_keeping_the_last_good_s
     np.testing.assert_allclose(s.pos_ned_m, [1.0, 2.0, -3.0])
     assert s.local_boot_ms == 1000  # the stale sample's time, so staleness stays visible
     assert not np.any(np.isfinite(s.att_rad))  # no attitude was ever valid
+
+
+def test_with_is_dataclasses_replace_and_refuses_unknown_fields() -> None:
+    s = VehicleState(name="green", sysid=3, packets=10)
+    changes = {"packets": 11, "lost": 2, "pos_ned_m": np.array([1.0, 2.0, -3.0]), "link_ok": True}
+    fast, slow = s.with_(**changes), dataclasses.replace(s, **changes)
+    for f in dataclasses.fields(VehicleState):
+        np.testing.assert_array_equal(getattr(fast, f.name), getattr(slow, f.name), f.name)
+    assert s.packets == 10 and s.lost == 0  # the original is unchanged
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        fast.packets = 1  # type: ignore[misc]
+    with pytest.raises(TypeError, match="no field pakcets"):
+        s.with_(pakcets=1)
