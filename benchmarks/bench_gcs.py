@@ -45,12 +45,11 @@ from gcs_page import lockstep_markdown, markdown, paced_markdown
 from pages import argv, command_line, machine_facts, write_page
 
 from fcdapf_mav.gcs.mission import Mission, load_mission, parse_mission
+from fcdapf_mav.gcs.offline_twin import fly_offline_twin
 from fcdapf_mav.gcs.runner import Runner, RunResult
 from fcdapf_mav.gcs.status import StatusBoard
-from fcdapf_mav.planner.fleet_model import FleetModel
 from fcdapf_mav.planner.fuzzy import default_surface
 from fcdapf_mav.planner.metrics import compute_metrics
-from fcdapf_mav.planner.sim import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 MISSIONS = ROOT / "missions"
@@ -197,9 +196,7 @@ def paced(m: Mission, speedup: float | None, run_dir: Path) -> dict[str, Any]:
 
 
 def offline_ttf(m: Mission, algorithm: str) -> float:
-    sc = m.scenario
-    res = simulate(sc, algorithm, model=FleetModel(sc.n), t_max_s=90.0)
-    return float(compute_metrics(res).first_formed_s)
+    return float(compute_metrics(fly_offline_twin(m, algorithm, t_max_s=90.0)).first_formed_s)
 
 
 def main() -> int:

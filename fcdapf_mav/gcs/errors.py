@@ -111,3 +111,12 @@ class UnsafeSetpoint(GcsError):
 
 class MissionAborted(GcsError):
     """The run stopped before the end: the cause is chained; every vehicle was made safe."""
+
+
+class FormationTimeout(MissionAborted):
+    """The formation was not reached within ``timeouts.formation_s`` (vehicle seconds): the
+    flight itself went as planned, the planner did not get there (``timeout_s`` is the limit)."""
+
+    def __init__(self, message: str, timeout_s: float) -> None:
+        self.timeout_s = timeout_s
+        super().__init__(message)

@@ -15,7 +15,8 @@ Phases, every wait in vehicle time:
    slot (then holds for ``hold_s``), on ``formation_s``, on a failure or on an interrupt;
 4. **end** - land and disarm (or hold) every vehicle; on any failure or interrupt the failsafe
    choice (land or hold) is applied to every vehicle, whatever its link did (:mod:`.failsafe`);
-5. **record** - flush the ``.tlog``, export CSV, summary and plot into the run folder.
+5. **record** - flush the ``.tlog``, export CSV, summary and plot into the run folder
+   (``export=False``: the ``.tlog`` alone).
 
 Every way out is bounded in wall time (docs/ground-station.md, "How a run ends"): each wait has a
 vehicle-time timeout and a wall-clock backstop, and no clock can freeze (:mod:`.clock`).
@@ -47,7 +48,7 @@ from fcdapf_mav.gcs.alignment import align_to_map
 from fcdapf_mav.gcs.arming import arm_when_ready
 from fcdapf_mav.gcs.clock import Clock, FleetClock, ScaledClock, wait_until
 from fcdapf_mav.gcs.emulator_adapter import EmulatorHandle
-from fcdapf_mav.gcs.errors import GcsError, MissionAborted
+from fcdapf_mav.gcs.errors import FormationTimeout, GcsError, MissionAborted
 from fcdapf_mav.gcs.failsafe import make_all_safe, make_safe
 from fcdapf_mav.gcs.fanout import for_each_vehicle
 from fcdapf_mav.gcs.interpreter import tuned_for_flight
@@ -83,6 +84,7 @@ class Runner:
         lockstep: bool = False,
         paced_lockstep: bool = False,
         pace: bool = False,
+        export: bool = True,
     ) -> None:
         if lockstep and not mission.uses_emulator:
             raise GcsError("lockstep needs the built-in emulator (no vehicle connections)")
@@ -97,6 +99,9 @@ class Runner:
         self.pace = pace
         """Event-driven lockstep: vehicle time never ahead of ``speedup`` x wall time (what
         ``fcdapf-gcs --speedup K`` flies); False: as fast as the work (``--speedup max``)."""
+        self.export_outputs = export
+        """Rebuild CSV, summary and plot from the ``.tlog`` after the flight; False: the
+        ``.tlog`` only (a sweep reads its numbers from the ``.tlog`` and keeps no plot)."""
         self.driver: Lockstep | None = None
         self.span = FlightSpan()
         self.run_dir = run_dir
@@ -205,7 +210,7 @@ class Runner:
             result.planning_vehicle_s = self.planning_vehicle_s
             result.span = self.span
             try:
-                result.export = self.export()
+                result.export = self.export() if self.export_outputs else None
             except Exception as exc:  # an export problem must not hide the flight's outcome
                 logger.exception("export failed")
                 if result.ok:
@@ -517,9 +522,10 @@ class Runner:
             if reached_at is not None and now - reached_at >= m.hold_s:
                 break
             if now - t0 > m.timeouts.formation_s:
-                raise MissionAborted(
+                raise FormationTimeout(
                     f"formation not reached within {m.timeouts.formation_s:g} s; in formation "
-                    f"{inside}/{int(act.sum())}, distances {np.round(dist, 1).tolist()} m"
+                    f"{inside}/{int(act.sum())}, distances {np.round(dist, 1).tolist()} m",
+                    m.timeouts.formation_s,
                 )
 
     def _push_setpoints(
