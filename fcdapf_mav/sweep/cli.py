@@ -1,7 +1,7 @@
 """``fcdapf-sweep``: run a sweep of generated scenarios on Dask, and report on it.
 
     fcdapf-sweep run SPEC.yaml --out DIR [--workers N | --scheduler tcp://HOST:PORT]
-                     [--no-progress] [--flush-every ROWS]
+                     [--no-progress] [--flush-every ROWS] [--mavlink-logs tlog|all|none]
     fcdapf-sweep report DIR [--doc docs/sweep.md] [--figures docs/figures/sweep]
     fcdapf-sweep scenario SPEC.yaml INDEX        # print generated scenario INDEX as mission YAML
 
@@ -39,6 +39,13 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument(
         "--flush-every", type=int, default=100, help="rows per Parquet part (default 100)"
+    )
+    run.add_argument(
+        "--mavlink-logs",
+        choices=("tlog", "all", "none"),
+        default="tlog",
+        help="what each MAVLink run keeps in DIR/mavlink/SCENARIO/ALGORITHM: its .tlog "
+        "(default), the .tlog with CSV, summary and plot, or nothing",
     )
     rep = sub.add_parser("report", help="write docs/sweep.md and figures from a sweep folder")
     rep.add_argument("dir", type=Path)
@@ -110,6 +117,7 @@ def _run(args: argparse.Namespace) -> int:
             progress=not args.no_progress,
             stop=stop,
             flush_every=args.flush_every,
+            mavlink_logs=args.mavlink_logs,
         )
     print(
         f"{spec.name}: {out.already_done + out.completed}/{out.total} runs on disk "

@@ -15,6 +15,9 @@ client collects rows as they finish and writes them in Parquet parts (``store``)
   ``distributed.scheduler.allowed-failures`` worker deaths), and results already gathered are
   safe in the client. A run that keeps killing workers is reported as ``lost`` and not written,
   so the next resume retries it.
+* **MAVLink runs** (model ``mavlink``, ``sweep/mavlink.py``) are tasks like the others: each
+  flies the ground station and the emulator inside its worker process, on its own loopback
+  ports, and writes its log folder under ``out_dir/mavlink/``.
 * **Stop** (``stop`` event set, e.g. by Ctrl-C in the CLI): the runs in flight are cancelled, the
   buffered rows are written, the cluster is closed.
 
@@ -37,6 +40,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from fcdapf_mav.sweep.errors import OutputDirError
 from fcdapf_mav.sweep.generator import generate_scenario
 from fcdapf_mav.sweep.spec import RunKey, SweepSpec
 from fcdapf_mav.sweep.store import ResultStore
@@ -104,6 +108,7 @@ def run_sweep(
     on_result: Callable[[dict[str, Any]], None] | None = None,
     flush_every: int = 100,
     flush_interval_s: float = 10.0,
+    mavlink_logs: str = "tlog",
 ) -> SweepOutcome:
     """Run every run of ``spec`` not yet in ``out_dir`` (module doc).
 
@@ -117,11 +122,20 @@ def run_sweep(
         on_result: called in the client with every finished row.
         flush_every: write a Parquet part after this many rows ...
         flush_interval_s: ... or after this long (s).
+        mavlink_logs: what each MAVLink run keeps in ``out_dir/mavlink/SCENARIO/ALGORITHM``:
+            ``tlog`` | ``all`` | ``none`` (``sweep/mavlink.py``). The workers write there, so
+            with ``scheduler`` ``out_dir`` must be where they see it too (a shared folder), or
+            ``none``.
     """
     from distributed import wait
     from tqdm import tqdm
 
+    from fcdapf_mav.sweep.mavlink import LOGS
+
+    if mavlink_logs not in LOGS:
+        raise OutputDirError(f"mavlink_logs = {mavlink_logs!r}: expected one of {list(LOGS)}")
     t0 = time.perf_counter()
+    out_path = str(Path(out_dir).resolve())
     store = ResultStore(Path(out_dir), spec).open()
     keys = spec.run_keys()
     done = store.done_run_ids()
@@ -165,8 +179,9 @@ def run_sweep(
                         i,
                         key=f"gen-{tag}-{i}",
                     )
+                extra = (out_path, mavlink_logs) if k.model == "mavlink" else ()
                 fut = client.submit(
-                    run_one, gens[i], k.algorithm, k.model, key=f"run-{tag}-{k.run_id}"
+                    run_one, gens[i], k.algorithm, k.model, *extra, key=f"run-{tag}-{k.run_id}"
                 )
                 runs[fut] = k
                 left[i] -= 1

@@ -24,3 +24,9 @@ class GeneratorError(SweepError, RuntimeError):
 
 class OutputDirError(SweepError, ValueError):
     """The output folder holds a sweep of a different spec, or is unusable."""
+
+
+class MavlinkRunError(SweepError, RuntimeError):
+    """A MAVLink run of a sweep stopped for a reason other than the formation's time limit
+    (a refusal, a fault, a lockstep stall, a port taken on every attempt); the message is the
+    ground station's reason."""

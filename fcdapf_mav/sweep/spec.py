@@ -12,6 +12,9 @@ A spec is YAML; every key is optional except ``name`` (defaults below). Ranges a
     fleet_model:                  # the 12-state model + flight controller for a subset
       scenarios: 200              # scenario indices 0..199 ...
       algorithms: [fcd, fcdapf]   # ... with these algorithms (default: all of the above)
+    mavlink:                      # flown by the ground station over MAVLink as well
+      scenarios: 30               # scenario indices 0..29: at most fleet_model.scenarios ...
+      algorithms: [fcdapf]        # ... of fleet_model.algorithms (default: all of those)
     generator:
       map_side_m: [60, 100]       # square map, 1 m cells (paper cells at 1 m/cell)
       safety_radius_m: 1.5
@@ -40,6 +43,13 @@ A spec is YAML; every key is optional except ``name`` (defaults below). Ranges a
       t_max_per_bound: 4.0        # ... and at most this many lower bounds ...
       t_max_margin_s: 20.0        # ... plus this margin (s)
       stall_stop_s: 10.0          # stop a run in which nothing moved for this long, unformed
+
+``mavlink`` runs are flown by the real ground station (``gcs.runner.Runner``, event-driven
+lockstep, pymavlink links over loopback UDP) against the built-in emulator (PX4 flavour), each
+with its offline 12-state twin (the ``fleet_model`` run of the same scenario and algorithm): hence
+a subset of the ``fleet_model`` runs (``sweep/mavlink.py``). Which runs are flown is no part of a
+sweep's identity (counts and algorithms only add or omit runs), so a finished sweep folder can
+be given its MAVLink runs afterwards.
 """
 
 from __future__ import annotations
@@ -54,8 +64,10 @@ from fcdapf_mav.fileformat.problems import FormatError
 from fcdapf_mav.fileformat.yaml_reader import read_yaml
 from fcdapf_mav.sweep.errors import SweepSpecError
 
-MODELS = ("point_mass", "fleet_model")
-"""Vehicle models of the offline simulator: kinematic point masses, the 12-state model."""
+MODELS = ("point_mass", "fleet_model", "mavlink")
+"""How a run is flown: the offline simulator with kinematic point masses or the 12-state model;
+the ground station over MAVLink against the emulator (the 12-state model behind PX4's
+interface)."""
 
 
 @dataclass(frozen=True)
@@ -137,6 +149,15 @@ class FleetSubset:
 
 
 @dataclass(frozen=True)
+class MavlinkSubset:
+    """Which ``fleet_model`` runs are flown over MAVLink as well (module doc)."""
+
+    scenarios: int = 0
+    algorithms: tuple[str, ...] = ()
+    """Empty: every algorithm flown on the 12-state model."""
+
+
+@dataclass(frozen=True)
 class RunKey:
     """One run: a scenario index, an algorithm, a vehicle model."""
 
@@ -149,6 +170,11 @@ class RunKey:
         """Stable id, unique within a sweep (the Parquet key)."""
         return f"s{self.scenario_index:06d}/{self.algorithm}/{self.model}"
 
+    @property
+    def mavlink_dir(self) -> str:
+        """A MAVLink run's log folder, relative to the sweep's output folder."""
+        return f"mavlink/s{self.scenario_index:06d}/{self.algorithm}"
+
 
 @dataclass(frozen=True)
 class SweepSpec:
@@ -159,6 +185,7 @@ class SweepSpec:
     scenarios: int = 10
     algorithms: tuple[str, ...] = ("fcd", "fcdapf", "fcd_escape", "fcdapf_geo")
     fleet_model: FleetSubset = field(default_factory=FleetSubset)
+    mavlink: MavlinkSubset = field(default_factory=MavlinkSubset)
     generator: GeneratorSpec = field(default_factory=GeneratorSpec)
     sim: SimPolicy = field(default_factory=SimPolicy)
     source: str = field(default="<mapping>", compare=False)
@@ -166,12 +193,24 @@ class SweepSpec:
     def run_keys(self) -> list[RunKey]:
         """Every run of the sweep, scenario-major."""
         keys = []
-        fleet_algs = self.fleet_model.algorithms or self.algorithms
+        fleet_algs = self.fleet_algorithms
         for i in range(self.scenarios):
             keys += [RunKey(i, a, "point_mass") for a in self.algorithms]
             if i < self.fleet_model.scenarios:
                 keys += [RunKey(i, a, "fleet_model") for a in fleet_algs]
+            if i < self.mavlink.scenarios:
+                keys += [RunKey(i, a, "mavlink") for a in self.mavlink_algorithms]
         return keys
+
+    @property
+    def fleet_algorithms(self) -> tuple[str, ...]:
+        """Algorithms flown on the 12-state model."""
+        return self.fleet_model.algorithms or self.algorithms
+
+    @property
+    def mavlink_algorithms(self) -> tuple[str, ...]:
+        """Algorithms flown over MAVLink."""
+        return self.mavlink.algorithms or self.fleet_algorithms
 
     def to_mapping(self) -> dict[str, Any]:
         """The spec as plain data (ranges as ``[lo, hi]``), for provenance and comparisons."""
@@ -185,6 +224,7 @@ class SweepSpec:
         d = self.to_mapping()
         d.pop("scenarios")
         d["fleet_model"].pop("scenarios")
+        d.pop("mavlink")  # adds or omits runs only (module doc); folders from before it match
         return d
 
 
@@ -240,14 +280,50 @@ def spec_from_mapping(doc: Any, source: str = "<mapping>") -> SweepSpec:
         if fm.get("algorithms"):
             algs = algorithms(fm["algorithms"], "fleet_model.algorithms")
         kw["fleet_model"] = FleetSubset(n, algs)
+    if "mavlink" in top:
+        kw["mavlink"] = _mavlink(r, top["mavlink"], algorithms)
     if "generator" in top:
         kw["generator"] = _generator(r, top["generator"])
     if "sim" in top:
         kw["sim"] = r.flat(top["sim"], "sim", SimPolicy(), positive=True)
     spec = SweepSpec(**{**asdict_shallow(spec), **kw})
+    _check_mavlink_twins(r, spec)
     if spec.sim.dt_s > 0.1 or abs(0.1 / spec.sim.dt_s - round(0.1 / spec.sim.dt_s)) > 1e-9:
         raise r.fail("sim.dt_s", spec.sim.dt_s, "a divisor of the planner period 0.1 s")
     return spec
+
+
+def _mavlink(r: _Reader, raw: Any, algorithms: Any) -> MavlinkSubset:
+    ml = r.mapping(raw, "mavlink", {"scenarios", "algorithms"})
+    n = int(r.number(ml.get("scenarios", 0), "mavlink.scenarios", 0, 10**7, integer=True))
+    algs: tuple[str, ...] = ()  # empty: every algorithm of the 12-state subset
+    if ml.get("algorithms"):
+        algs = algorithms(ml["algorithms"], "mavlink.algorithms")
+    return MavlinkSubset(n, algs)
+
+
+def _check_mavlink_twins(r: _Reader, spec: SweepSpec) -> None:
+    """Every MAVLink run has its offline 12-state twin: the subset lies within ``fleet_model``'s
+    scenarios and algorithms (and within the sweep's scenarios)."""
+    ml = spec.mavlink
+    if not ml.scenarios:
+        return
+    limit = min(spec.fleet_model.scenarios, spec.scenarios)
+    if ml.scenarios > limit:
+        raise r.fail(
+            "mavlink.scenarios",
+            ml.scenarios,
+            f"at most {limit} (fleet_model.scenarios = {spec.fleet_model.scenarios}, scenarios "
+            f"= {spec.scenarios}): each MAVLink run needs its offline 12-state twin",
+        )
+    fleet = spec.fleet_algorithms
+    for k, a in enumerate(ml.algorithms):
+        if a not in fleet:
+            raise r.fail(
+                f"mavlink.algorithms[{k}]",
+                a,
+                f"one of the algorithms flown on the 12-state model {list(fleet)} (its twin)",
+            )
 
 
 def asdict_shallow(obj: Any) -> dict[str, Any]:

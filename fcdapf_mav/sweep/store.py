@@ -81,9 +81,15 @@ SCHEMA = pa.schema(
         ("followers_left", _i64),
         ("followers_right", _i64),
         ("heading_deg", _f64),
+        ("run_dir", _str),
+        ("rate_twin_formed", _bool),
+        ("rate_twin_first_formed_s", _f64),
     ]
 )
-"""Columns of the runs table (``task.run_one`` rows); units in the names."""
+"""Columns of the runs table (``task.run_one`` rows); units in the names. The last three are
+``mavlink`` rows' only (null elsewhere, and in parts written before them): the run's log folder
+relative to the sweep folder, and the offline 12-state model flown at the ground station's
+planning rate (``sweep/mavlink.py``)."""
 
 
 def git_revision(path: Path | None = None) -> str:

@@ -18,12 +18,16 @@ import logging
 import math
 import time
 import traceback
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from fcdapf_mav.sweep.generator import GeneratedScenario
 from fcdapf_mav.sweep.spec import RunKey
+
+if TYPE_CHECKING:
+    from fcdapf_mav.planner.metrics import RunMetrics
+    from fcdapf_mav.planner.sim import SimResult
 
 logger = logging.getLogger(__name__)
 
@@ -52,8 +56,17 @@ def failure_mode(
     return ("trapped" if n_trapped else "timeout"), n_trapped
 
 
-def run_one(gen: GeneratedScenario, algorithm: str, model: str) -> dict[str, Any]:
-    """Fly ``gen`` with ``algorithm`` on ``model`` (``point_mass`` | ``fleet_model``); one row."""
+def run_one(
+    gen: GeneratedScenario,
+    algorithm: str,
+    model: str,
+    out_dir: str | None = None,
+    mavlink_logs: str = "tlog",
+) -> dict[str, Any]:
+    """Fly ``gen`` with ``algorithm`` on ``model`` (``point_mass`` | ``fleet_model`` |
+    ``mavlink``); one row. A ``mavlink`` run keeps its logs (``mavlink_logs``, see
+    ``sweep/mavlink.py``) in ``out_dir / RunKey.mavlink_dir`` (``out_dir`` as the worker sees
+    it; None: a temporary folder)."""
     key = RunKey(gen.index, algorithm, model)
     row: dict[str, Any] = {
         "run_id": key.run_id,
@@ -67,7 +80,12 @@ def run_one(gen: GeneratedScenario, algorithm: str, model: str) -> dict[str, Any
     }
     wall0 = time.perf_counter()
     try:
-        row.update(_fly(gen, algorithm, model))
+        if model == "mavlink":
+            from fcdapf_mav.sweep.mavlink import fly_mavlink
+
+            row.update(fly_mavlink(gen, algorithm, key, out_dir, mavlink_logs))
+        else:
+            row.update(_fly(gen, algorithm, model))
         row["status"], row["error"] = "ok", None
     except Exception as exc:
         logger.warning("%s failed: %s", key.run_id, exc)
@@ -92,7 +110,15 @@ def _fly(gen: GeneratedScenario, algorithm: str, model: str) -> dict[str, Any]:
     else:
         raise ValueError(f"model = {model!r}: expected 'point_mass' or 'fleet_model'")
     res = simulate(sc, algorithm, model=vehicle_model, surface=default_surface())
-    m = compute_metrics(res, (gen.bound_s, np.asarray(gen.shortest_path_m)))
+    return metric_columns(
+        gen, res, compute_metrics(res, (gen.bound_s, np.asarray(gen.shortest_path_m)))
+    )
+
+
+def metric_columns(gen: GeneratedScenario, res: SimResult, m: RunMetrics) -> dict[str, Any]:
+    """The metric columns of a row from a run's trajectories ``res`` and their metrics ``m``
+    (the offline simulator's, or a MAVLink run's telemetry resampled as one)."""
+    sc = res.scenario
     dist = np.linalg.norm(res.pos_ned_m[:, :, :2] - sc.goals_ne_m[None], axis=-1)
     collisions = m.vehicle_collisions + m.obstacle_collisions
     mode, n_trapped = failure_mode(m.formed, collisions, res.t_s, dist, sc.metrics.tolerance_m)
