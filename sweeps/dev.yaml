@@ -1,10 +1,12 @@
-# The same generator as paper.yaml on 60 scenarios (15 on the 12-state model): the sweep behind
-# docs/sweep.md while the machine is shared. Scenario i is the same scenario as in paper.yaml.
+# The same generator as paper.yaml on 60 scenarios (15 on the 12-state model, 4 of those also
+# flown over MAVLink): the sweep behind docs/sweep.md while the machine is shared. Scenario i is
+# the same scenario as in paper.yaml.
 name: dev
 seed: 1
 scenarios: 60
 algorithms: [fcd, fcdapf, fcd_escape, fcdapf_geo]
 fleet_model: {scenarios: 15}
+mavlink: {scenarios: 4}           # the ground station against the emulator, lockstep
 generator:
   map_side_m: [60, 100]
   safety_radius_m: 1.5

@@ -48,9 +48,12 @@ address is loopback.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import shutil
 import tempfile
+import threading
+from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -123,6 +126,37 @@ def fly_mavlink(
     return cols
 
 
+class _GroundStationQuiet:
+    """The ground station's log below CRITICAL muted while runs fly in this process: the row
+    records why a run stopped, and a worker's log lines (an ERROR for every formation time-out,
+    an ordinary outcome in a sweep) would write over the client's progress bar. Counted, so
+    runs overlapping in the threads of one worker restore the level after the last."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._runs = 0
+        self._level = logging.NOTSET
+
+    @contextlib.contextmanager
+    def __call__(self) -> Iterator[None]:
+        log = logging.getLogger("fcdapf_mav.gcs")
+        with self._lock:
+            if self._runs == 0:
+                self._level = log.level
+                log.setLevel(logging.CRITICAL)
+            self._runs += 1
+        try:
+            yield
+        finally:
+            with self._lock:
+                self._runs -= 1
+                if self._runs == 0:
+                    log.setLevel(self._level)
+
+
+_ground_station_quiet = _GroundStationQuiet()
+
+
 def _fly(mission: Mission, run_dir: Path, export: bool) -> RunResult:
     from fcdapf_mav.gcs.errors import FormationTimeout
     from fcdapf_mav.gcs.runner import Runner
@@ -131,7 +165,8 @@ def _fly(mission: Mission, run_dir: Path, export: bool) -> RunResult:
         if run_dir.exists():  # a run cut short before (a stopped sweep) starts afresh
             shutil.rmtree(run_dir)
         run_dir.mkdir(parents=True)
-        result = Runner(mission, lockstep=True, run_dir=run_dir, export=export).run()
+        with _ground_station_quiet():
+            result = Runner(mission, lockstep=True, run_dir=run_dir, export=export).run()
         if not result.invalid:
             break
         logger.info("%s: %s (attempt %d); new ports", mission.name, result.reason, attempt)

@@ -7,6 +7,13 @@ settled time over the scenario's lower bound. The paper's claims are tested on *
 same scenario flown by both algorithms): a sign test on times and path lengths, an exact McNemar
 test on success; a claim is *supported* when the difference goes the paper's way with p < 0.05,
 *contradicted* when it goes the other way with p < 0.05, else *not shown*.
+
+MAVLink runs (``sweep/mavlink.py``) are compared with their offline 12-state twins, pair by pair
+(same scenario and algorithm): agreement on formed (confusion counts), the first-formed time
+difference ``(MAVLink - twin) / twin`` where both formed, and every pair that disagrees on formed
+or on a collision, or whose MAVLink run failed, with the reason when the data tells it (the
+planning rate, when the 12-state model flown at the ground station's rate sides with MAVLink; a
+formation reached late against the time limit; the failing side's failure mode).
 """
 
 from __future__ import annotations
@@ -27,6 +34,11 @@ DENSITY_BINS = (0.0, 0.05, 0.10, 0.15, 0.20, 1.0)
 SIZE_BINS = (1, 3, 5, 8, 13, 100)
 """Formation-size bins: ``lo < n_vehicles <= hi``."""
 ALPHA = 0.05
+LATE_SHARE = 0.8
+"""A formation reached after this share of the run's time limit counts as "late": the other side
+may simply not have had the time."""
+MAX_LISTED = 40
+"""Disagreeing MAVLink pairs listed in full; the rest are counted."""
 
 
 class Runs:
@@ -37,10 +49,13 @@ class Runs:
         status = np.array(table.column("status").to_pylist())
         self.n_errors = int(np.sum(status != "ok"))
         self.errors_by_alg: dict[str, int] = {}
+        self.error_rows: list[dict[str, Any]] = []
+        """Every row whose run failed (``status != "ok"``), as a dict."""
         algs_all = table.column("algorithm").to_pylist()
-        for a, s in zip(algs_all, status, strict=True):
+        for k, (a, s) in enumerate(zip(algs_all, status, strict=True)):
             if s != "ok":
                 self.errors_by_alg[a] = self.errors_by_alg.get(a, 0) + 1
+                self.error_rows.append(table.slice(k, 1).to_pylist()[0])
         ok = table.filter(np.asarray(status == "ok"))
         self.cols: dict[str, np.ndarray] = {}
         for name in ok.column_names:
@@ -228,6 +243,152 @@ def claims(runs: Runs) -> list[str]:
     return out
 
 
+def _time_limit_s(sim: dict[str, Any], bound_s: float) -> float:
+    """A run's time limit (s): ``spec.SimPolicy.t_max_for`` from the manifest's ``sim``."""
+    return min(sim["t_max_s"], sim["t_max_per_bound"] * bound_s + sim["t_max_margin_s"])
+
+
+def _mavlink_pairs(runs: Runs) -> list[tuple[str, str, int, int]]:
+    """``(scenario_id, algorithm, MAVLink row, twin row)`` of every MAVLink run (ok) whose
+    offline 12-state twin is there (ok), by scenario then algorithm."""
+    twins = {
+        (runs["scenario_id"][k], runs["algorithm"][k]): k
+        for k in np.flatnonzero(runs["model"] == "fleet_model")
+    }
+    out = []
+    for k in np.flatnonzero(runs["model"] == "mavlink"):
+        key = (runs["scenario_id"][k], runs["algorithm"][k])
+        if key in twins:
+            out.append((*key, int(k), twins[key]))
+    return sorted(out)
+
+
+def _abs_pct(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``|a - b| / b`` in per cent, where both are finite."""
+    ok = np.isfinite(a) & np.isfinite(b) & (b > 0)
+    return 100.0 * np.abs(a[ok] - b[ok]) / b[ok]
+
+
+def _disagreement(runs: Runs, m: int, o: int, sim: dict[str, Any]) -> str | None:
+    """Why MAVLink row ``m`` and its twin ``o`` disagree (module doc); None if they agree on
+    formed and on a collision."""
+    formed_m, formed_o = bool(runs["formed"][m]), bool(runs["formed"][o])
+    coll = [int(runs["vehicle_collisions"][k] + runs["obstacle_collisions"][k]) for k in (m, o)]
+    if formed_m == formed_o and (coll[0] > 0) == (coll[1] > 0):
+        return None
+    if formed_m != formed_o:
+        side, other = ("MAVLink", "12-state") if formed_m else ("12-state", "MAVLink")
+        k_formed, k_not = (m, o) if formed_m else (o, m)
+        head = f"formed on {side} only"
+        mode = runs["failure_mode"][k_not]
+        trapped = int(runs["trapped_vehicles"][k_not])
+        why = [f"{other}: {mode}" + (f" ({trapped} trapped)" if trapped else "")]
+        if bool(runs["rate_twin_formed"][m]) == formed_m:
+            why.insert(0, "the planning rate (12-state @ 20 Hz sides with MAVLink)")
+        limit = _time_limit_s(sim, float(runs["bound_s"][k_formed]))
+        at = float(runs["settled_s"][k_formed])
+        if at >= LATE_SHARE * limit:
+            why.append(f"formed late, at {at:.1f} s of the {limit:.0f} s limit")
+        return f"{head}: " + "; ".join(why)
+    side = "MAVLink" if coll[0] else "12-state"
+    k = m if coll[0] else o
+    clear, sep = runs["min_obstacle_clearance_m"][k], runs["min_vehicle_separation_m"][k]
+    return (
+        f"collision on {side} only (vehicle {int(runs['vehicle_collisions'][k])}, obstacle "
+        f"{int(runs['obstacle_collisions'][k])}; closest {_fmt(clear)} m to an obstacle, "
+        f"{_fmt(sep)} m between vehicles)"
+    )
+
+
+def mavlink_section(runs: Runs, sim: dict[str, Any]) -> list[str]:
+    """MAVLink runs against their offline 12-state twins (module doc); empty without any."""
+    errors = [r for r in runs.error_rows if r["model"] == "mavlink"]
+    pairs = _mavlink_pairs(runs)
+    if not pairs and not errors:
+        return []
+    algs = runs.algorithms("mavlink")
+    algs += sorted({r["algorithm"] for r in errors} - set(algs))
+    lines = [
+        "## Over MAVLink: the ground station against the emulator",
+        "",
+        f"{len(pairs)} runs flown by the ground station (`Runner`, event-driven lockstep, "
+        "pymavlink links over loopback UDP, the built-in emulator with PX4's interface: what "
+        f"`fcdapf-gcs --speedup max` does), {len(errors)} failed; each beside its offline "
+        "12-state twin (the `fleet_model` run of the same scenario and algorithm: the same "
+        "vehicle model and flight controller). The numbers of a MAVLink run come from its "
+        "telemetry log through the offline metrics. The ground station plans at 20 Hz, the "
+        "offline sweep every 0.1 s: *12-state @ 20 Hz* is the offline model flown at the ground "
+        "station's rate in the same task, which tells the planning rate's part from the "
+        "stack's.",
+        "",
+        "| algorithm | pairs | both formed | MAVLink only | 12-state only | neither | agree "
+        "| 12-state @ 20 Hz agrees with MAVLink | MAVLink errors |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    rows: dict[str, list[tuple[int, int]]] = {a: [] for a in algs}
+    for _, a, m, o in pairs:
+        rows[a].append((m, o))
+    every = [p for a in algs for p in rows[a]]
+    for label, sel in [*((f"`{a}`", rows[a]) for a in algs), ("all", every)]:
+        fm = np.array([bool(runs["formed"][m]) for m, _ in sel], dtype=bool)
+        fo = np.array([bool(runs["formed"][o]) for _, o in sel], dtype=bool)
+        rt = np.array([bool(runs["rate_twin_formed"][m]) for m, _ in sel], dtype=bool)
+        n = len(sel)
+        n_err = sum(1 for r in errors if label in ("all", f"`{r['algorithm']}`"))
+        lines.append(
+            f"| {label} | {n} | {int(np.sum(fm & fo))} | {int(np.sum(fm & ~fo))} | "
+            f"{int(np.sum(~fm & fo))} | {int(np.sum(~fm & ~fo))} | "
+            f"{_pct(float(np.mean(fm == fo))) if n else '-'} | "
+            f"{_pct(float(np.mean(rt == fm))) if n else '-'} | {n_err} |"
+        )
+    lines += [
+        "",
+        "First formed, where both formed: |MAVLink - twin| / twin.",
+        "",
+        "| algorithm | pairs | median | p90 | median signed | vs 12-state @ 20 Hz: pairs | median "
+        "| p90 |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for label, sel in [*((f"`{a}`", rows[a]) for a in algs), ("all", every)]:
+        tm = np.array([runs["first_formed_s"][m] for m, _ in sel], dtype=np.float64)
+        to = np.array([runs["first_formed_s"][o] for _, o in sel], dtype=np.float64)
+        tr = np.array([runs["rate_twin_first_formed_s"][m] for m, _ in sel], dtype=np.float64)
+        d, dr = _abs_pct(tm, to), _abs_pct(tm, tr)
+        ok = np.isfinite(tm) & np.isfinite(to) & (to > 0)
+        signed = 100.0 * (tm[ok] - to[ok]) / to[ok]
+
+        def q(x: np.ndarray, p: float) -> str:
+            return f"{np.quantile(x, p):.1f} %" if x.size else "-"
+
+        lines.append(
+            f"| {label} | {d.size} | {q(d, 0.5)} | {q(d, 0.9)} | "
+            f"{f'{np.median(signed):+.1f} %' if signed.size else '-'} | {dr.size} | "
+            f"{q(dr, 0.5)} | {q(dr, 0.9)} |"
+        )
+    listed = []
+    for sid, a, m, o in pairs:
+        why = _disagreement(runs, m, o, sim)
+        if why is not None:
+            listed.append(f"* {sid} `{a}`: {why}.")
+    listed += [
+        f"* {r['scenario_id']} `{r['algorithm']}`: MAVLink run failed: "
+        f"{str(r['error']).splitlines()[-1][:200]}"
+        for r in sorted(errors, key=lambda r: r["run_id"])
+    ]
+    lines += ["", f"Pairs that disagree on formed or on a collision, or failed: {len(listed)}.", ""]
+    lines += listed[:MAX_LISTED]
+    if len(listed) > MAX_LISTED:
+        lines.append(f"* ... and {len(listed) - MAX_LISTED} more.")
+    lines += [
+        "",
+        "Print a scenario with `fcdapf-sweep scenario SPEC INDEX`; a MAVLink run's log is "
+        "`DIR/mavlink/SCENARIO/ALGORITHM/mav.tlog` (`fcdapf-gcs export` that folder for its "
+        "CSV, summary and plot).",
+        "",
+    ]
+    return lines
+
+
 def _figures(runs: Runs, fig_dir: Path) -> dict[str, Path]:
     import matplotlib
 
@@ -358,6 +519,7 @@ def write_report(out_dir: str | Path, doc: str | Path, fig_dir: str | Path | Non
         lines += [f"## {title}", "", *headline(runs, model), ""]
         key = f"ecdf_{model}"
         lines += [f"![ECDF {model}]({rel(figs[key])})", ""]
+    lines += mavlink_section(runs, spec["sim"])
     lines += [
         "## Failures against obstacle density and formation size (point masses)",
         "",
@@ -385,6 +547,7 @@ def write_report(out_dir: str | Path, doc: str | Path, fig_dir: str | Path | Non
         "fcdapf-sweep run SPEC.yaml --out DIR            # local Dask cluster, every core",
         "fcdapf-sweep run SPEC.yaml --out DIR --workers 1",
         "fcdapf-sweep run SPEC.yaml --out DIR --scheduler tcp://HOST:PORT   # any Dask cluster",
+        "fcdapf-sweep run SPEC.yaml --out DIR --mavlink-logs none   # keep no MAVLink .tlog",
         "fcdapf-sweep report DIR --doc docs/sweep.md     # this page and docs/figures/sweep_*.png",
         "fcdapf-sweep scenario SPEC.yaml INDEX           # one generated scenario as mission YAML",
         "```",
@@ -394,7 +557,10 @@ def write_report(out_dir: str | Path, doc: str | Path, fig_dir: str | Path | Non
         "reachable on the planning grid, `fcdapf_mav/sweep/generator.py`). Each run is one Dask "
         "task; results go to `DIR/runs/part-*.parquet` as they finish, so Ctrl-C (exit 130) "
         "keeps them and the same command resumes without redoing a finished run; a worker that "
-        "dies costs only the run it was computing. Every Parquet part carries the provenance "
+        "dies costs only the run it was computing. A MAVLink run (spec key `mavlink`) is such a "
+        "task too: the worker flies the ground station against the built-in emulator on its own "
+        "loopback ports and keeps the run's `.tlog` in `DIR/mavlink/` (`--mavlink-logs`). Every "
+        "Parquet part carries the provenance "
         "below in its metadata (`fcdapf.provenance`). Remote workers need this package "
         "installed (`pip install fcdapf-mav`).",
         "",
