@@ -1,5 +1,8 @@
-# The issue's measured sweep: 2,000 generated scenarios x the four algorithms on point masses, and
-# the first 200 also on the 12-state model + flight controller. Run on a quiet machine:
+# The issue's measured sweep: 2,000 generated scenarios x the four algorithms on point masses, the
+# first 200 also on the 12-state model + flight controller, and the first 30 of those also flown
+# by the ground station against the built-in emulator over MAVLink (120 runs of a few seconds:
+# about 5 min on 2 idle cores; a folder of this sweep without them is extended in place).
+# Run on a quiet machine:
 #   fcdapf-sweep run sweeps/paper.yaml --out runs/paper && fcdapf-sweep report runs/paper
 # Every key is documented in fcdapf_mav/sweep/spec.py.
 name: paper
@@ -7,6 +10,7 @@ seed: 1
 scenarios: 2000
 algorithms: [fcd, fcdapf, fcd_escape, fcdapf_geo]
 fleet_model: {scenarios: 200}
+mavlink: {scenarios: 30}          # the ground station against the emulator, lockstep
 generator:
   map_side_m: [60, 100]
   safety_radius_m: 1.5

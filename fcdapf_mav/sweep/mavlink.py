@@ -192,6 +192,7 @@ def _columns(
         (gen.bound_s, np.asarray(gen.shortest_path_m)),
     )
     cols["rate_twin_formed"] = twin.formed
+    cols["rate_twin_collisions"] = twin.vehicle_collisions + twin.obstacle_collisions
     cols["rate_twin_first_formed_s"] = (
         float(twin.first_formed_s) if np.isfinite(twin.first_formed_s) else None
     )

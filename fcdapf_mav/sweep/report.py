@@ -293,10 +293,16 @@ def _disagreement(runs: Runs, m: int, o: int, sim: dict[str, Any]) -> str | None
     side = "MAVLink" if coll[0] else "12-state"
     k = m if coll[0] else o
     clear, sep = runs["min_obstacle_clearance_m"][k], runs["min_vehicle_separation_m"][k]
+    rate = runs["rate_twin_collisions"][m]
+    told = (
+        "; the planning rate (12-state @ 20 Hz sides with MAVLink)"
+        if np.isfinite(rate) and (rate > 0) == (coll[0] > 0)
+        else ""
+    )
     return (
         f"collision on {side} only (vehicle {int(runs['vehicle_collisions'][k])}, obstacle "
         f"{int(runs['obstacle_collisions'][k])}; closest {_fmt(clear)} m to an obstacle, "
-        f"{_fmt(sep)} m between vehicles)"
+        f"{_fmt(sep)} m between vehicles){told}"
     )
 
 

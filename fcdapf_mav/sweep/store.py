@@ -84,9 +84,10 @@ SCHEMA = pa.schema(
         ("run_dir", _str),
         ("rate_twin_formed", _bool),
         ("rate_twin_first_formed_s", _f64),
+        ("rate_twin_collisions", _i64),
     ]
 )
-"""Columns of the runs table (``task.run_one`` rows); units in the names. The last three are
+"""Columns of the runs table (``task.run_one`` rows); units in the names. The last four are
 ``mavlink`` rows' only (null elsewhere, and in parts written before them): the run's log folder
 relative to the sweep folder, and the offline 12-state model flown at the ground station's
 planning rate (``sweep/mavlink.py``)."""

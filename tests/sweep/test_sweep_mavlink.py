@@ -24,7 +24,7 @@ left is the stack (takeoff hover before the planning start, float32 on the wire,
 
 
 def _spec(mapping: dict, **changes) -> object:
-    """One easy scenario (2 vehicles, small map, no moving obstacle) with ``fcdapf_geo``, on
+    """One easy scenario (3 vehicles, small map, no moving obstacle) with ``fcdapf_geo``, on
     point masses, the 12-state model and over MAVLink."""
     doc = {
         **mapping,
@@ -56,7 +56,7 @@ def test_a_mavlink_run_on_dask_matches_its_twin_and_is_not_redone(tiny_mapping, 
         twin["min_vehicle_separation_m"], abs=0.5
     )
     assert mav["min_obstacle_clearance_m"] > 1.0  # the safety radius, less the vehicle's
-    assert len(mav["path_length_m"]) == mav["n_vehicles"] == 2
+    assert len(mav["path_length_m"]) == mav["n_vehicles"] == twin["n_vehicles"]
     assert mav["escapes"] is None and mav["energy_total_j"] is None  # not in the log
     # the run's .tlog is kept (and only it), where the row says
     assert mav["run_dir"] == "mavlink/s000000/fcdapf_geo"
