@@ -1,7 +1,9 @@
 # The issue's measured sweep: 2,000 generated scenarios x the four algorithms on point masses, the
 # first 200 also on the 12-state model + flight controller, and the first 30 of those also flown
-# by the ground station against the built-in emulator over MAVLink (120 runs of a few seconds:
-# about 5 min on 2 idle cores; a folder of this sweep without them is extended in place).
+# by the ground station against the built-in emulator over MAVLink (120 runs of ~51 vehicle
+# seconds each, takeoff included: about 4-5 min on 2 idle cores at the lockstep's ~18x, estimated;
+# the dev sweep's 16 took a median 9.5 s wall each at a load average of 6-13 on 2 cores). A folder
+# of this sweep without them is extended in place.
 # Run on a quiet machine:
 #   fcdapf-sweep run sweeps/paper.yaml --out runs/paper && fcdapf-sweep report runs/paper
 # Every key is documented in fcdapf_mav/sweep/spec.py.
