@@ -55,7 +55,6 @@ class VehicleState:
     local_t_s: float = math.nan
     local_boot_ms: int = -1
     """``time_boot_ms`` of the latest LOCAL_POSITION_NED (the vehicle's clock)."""
-    att_rad: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
     lat_deg: float = math.nan
     lon_deg: float = math.nan
     alt_amsl_m: float = math.nan
@@ -177,10 +176,6 @@ def decode_into(
             local_t_s=t_s,
             local_boot_ms=int(msg.time_boot_ms),
         )
-    if mtype == "ATTITUDE":
-        if not _finite(msg.roll, msg.pitch, msg.yaw):
-            return _rejected(s, mtype)
-        return s.with_(att_rad=np.array([msg.roll, msg.pitch, msg.yaw]))
     if mtype == "GLOBAL_POSITION_INT":
         return s.with_(
             lat_deg=msg.lat * 1e-7,

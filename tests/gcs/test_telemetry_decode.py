@@ -27,19 +27,18 @@ def test_position_is_taken_in_the_map_frame() -> None:
     assert s.local_boot_ms == 1000 and s.rejected == 0
 
 
-def test_nan_position_or_attitude_is_dropped_and_counted_keeping_the_last_good_state() -> None:
+def test_nan_position_is_dropped_and_counted_keeping_the_last_good_state() -> None:
     good = _decoded(mavlink2.MAVLink_local_position_ned_message(1000, 1.0, 2.0, -3.0, 0, 0, 0))
     s = decode_into(VehicleState(name="v1", sysid=1), good, 1.0, (0.0, 0.0))
     bad_pos = _decoded(
         mavlink2.MAVLink_local_position_ned_message(1020, math.nan, 2.0, -3.0, 0, 0, 0)
     )
-    bad_att = _decoded(mavlink2.MAVLink_attitude_message(1020, 0.0, math.inf, 0.0, 0, 0, 0))
     s = decode_into(s, bad_pos, 1.02, (0.0, 0.0))
-    s = decode_into(s, bad_att, 1.02, (0.0, 0.0))
+    bad_vel = _decoded(mavlink2.MAVLink_local_position_ned_message(1040, 1, 2, -3, math.inf, 0, 0))
+    s = decode_into(s, bad_vel, 1.04, (0.0, 0.0))
     assert s.rejected == 2
     np.testing.assert_allclose(s.pos_ned_m, [1.0, 2.0, -3.0])
     assert s.local_boot_ms == 1000  # the stale sample's time, so staleness stays visible
-    assert not np.any(np.isfinite(s.att_rad))  # no attitude was ever valid
 
 
 def test_with_is_dataclasses_replace_and_refuses_unknown_fields() -> None:

@@ -73,7 +73,6 @@ DECODED = frozenset(
         "STATUSTEXT",
         "ADSB_VEHICLE",
         "LOCAL_POSITION_NED",
-        "ATTITUDE",
         "GLOBAL_POSITION_INT",
         "GPS_RAW_INT",
         "SYS_STATUS",
@@ -83,8 +82,10 @@ DECODED = frozenset(
     }
 )
 """Every message a vehicle link reads (telemetry.decode_into, acks, parameters, traffic, the
-clock); the receive path decodes only these and logs the rest undecoded."""
-TIME_STAMPED = frozenset({"LOCAL_POSITION_NED", "ATTITUDE", "GLOBAL_POSITION_INT", "SYS_STATUS"})
+clock); the receive path decodes only these and logs the rest undecoded. ATTITUDE is streamed for
+the log (its CSV columns and plots come from the ``.tlog``) but nothing in flight reads it: it is
+not decoded, which was a third of a link thread's decoding."""
+TIME_STAMPED = frozenset({"LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "SYS_STATUS"})
 """Messages whose ``time_boot_ms`` drives a link's vehicle clock (SYS_STATUS has none: harmless)."""
 SIGNING_EPOCH_UNIX_S = 1420070400
 """MAVLink 2 signing timestamps count 10 us units since 2015-01-01 00:00 UTC."""

@@ -4,7 +4,7 @@ MAVSDK runs the vehicle protocol through its plugins: discovery, commands and th
 (``action``), the offboard setpoint stream (``offboard``), telemetry decoding (``telemetry``),
 and the two messages it has no plugin call for, STATUSTEXT and the GCS heartbeat
 (``mavlink_direct``). The vehicle state comes from the telemetry plugin: position and velocity
-NED, attitude, armed, flight mode, landed state, battery, health and GPS.
+NED, global position, armed, flight mode, landed state, battery, health and GPS.
 
 The transport is ours. MAVSDK gets a ``raw://`` connection, and a thread per link moves the bytes
 between it and a pymavlink transport (``udpin:``, ``udpout:``, ``tcp:``, serial: the same

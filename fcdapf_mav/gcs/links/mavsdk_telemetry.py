@@ -1,6 +1,6 @@
 """MAVSDK's telemetry under the MAVSDK backend: the vehicle state, from its plugin's callbacks.
 
-Position and velocity NED, attitude, global position, armed, flight mode, landed state, battery,
+Position and velocity NED, global position, armed, flight mode, landed state, battery,
 health, GPS and status text each arrive on a MAVSDK thread; each callback folds its report into
 fields of the immutable :class:`~fcdapf_mav.gcs.telemetry.VehicleState` and replaces the state
 under the link's condition variable, nothing more. The folds put MAVSDK's reports in the
@@ -104,7 +104,6 @@ class MavsdkTelemetry(MavsdkTap):
             self._subs.append((getattr(tel, f"unsubscribe_{name}"), handle))
 
         sub("position_velocity_ned", self._fold_local)
-        sub("attitude_euler", self._fold_attitude)
         sub("position", self._fold_global)
         sub("armed", self._fold_armed)
         sub("flight_mode", self._fold_flight_mode)
@@ -136,10 +135,6 @@ class MavsdkTelemetry(MavsdkTap):
         if boot_ms is not None:
             out["local_boot_ms"] = boot_ms
         return out
-
-    @staticmethod
-    def _fold_attitude(e: Any) -> dict[str, Any]:
-        return {"att_rad": np.radians([e.roll_deg, e.pitch_deg, e.yaw_deg])}
 
     def _fold_global(self, p: Any) -> dict[str, Any]:
         return {
