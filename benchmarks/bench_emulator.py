@@ -3,7 +3,8 @@
     python benchmarks/bench_emulator.py [--quick] [--write]
 
 ``--quick`` runs 4 s per case instead of 10 s (full run about 3 minutes on an idle machine);
-``--write`` writes ``docs/performance-emulator.md`` and its block of ``docs/performance.md``.
+``--write`` writes ``docs/performance-emulator.md`` and its block of ``docs/performance.md``;
+``--baseline REV`` measures the package at git revision REV too, in the same run, side by side.
 
 1. Real-time capacity: the largest N (from a ladder) that one emulator process holds at speedup 1
    with 500 Hz physics and every telemetry stream at 10 Hz (heartbeat 1 Hz), then with PX4's
@@ -18,9 +19,20 @@ has paid for encoding and ``sendto``; a real client would add its own cost in it
 from __future__ import annotations
 
 import argparse
+import json
 import time
+from pathlib import Path
 
-from pages import argv, command_line, machine_facts, machine_line, page_head, write_page
+from pages import (
+    argv,
+    command_line,
+    machine_facts,
+    machine_line,
+    measure_at_revision,
+    page_head,
+    revision_name,
+    write_page,
+)
 
 from fcdapf_mav.control.api import Behaviour
 from fcdapf_mav.emulator import Emulator, EmulatorConfig
@@ -81,7 +93,8 @@ def ten_hz() -> dict[str, float]:
 
 
 LADDER = [25, 50, 100, 150, 200, 250]
-"""Fleet sizes tried for real-time capacity, up to the system-id range the ladder allows."""
+"""Fleet sizes tried for real-time capacity, up to the most one emulator process holds
+(``EmulatorConfig.n_vehicles`` <= 250: MAVLink system ids are 1-255)."""
 
 
 def capacity(rates: dict[str, float], ladder: list[int], seconds: float) -> tuple[int, list]:
@@ -121,39 +134,124 @@ def _held(rows: list, best: int) -> str:
     return txt
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="4 s per case instead of 10 s")
-    ap.add_argument("--write", action="store_true", help="write docs/performance-emulator.md")
-    args = ap.parse_args()
-    seconds = 4.0 if args.quick else 10.0
-    facts = machine_facts()
-    print(machine_line(facts))
+def _two_processes(n_each: int, rates: dict[str, float], seconds: float) -> list[dict[str, float]]:
+    """Two emulator processes of ``n_each`` vehicles at once, real time (one per core): how a
+    fleet beyond MAVLink's system-id range (1-255, ``EmulatorConfig.n_vehicles`` <= 250) is
+    emulated on this machine. Each entry is one process's :func:`run` result."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Pool(2) as pool:
+        jobs = [pool.apply_async(run, (n_each, 1.0, rates, seconds)) for _ in range(2)]
+        return [j.get(timeout=seconds * 10 + 120) for j in jobs]
+
+
+def measure(seconds: float) -> dict:
+    """Every figure of the page, as plain numbers (what ``--json-out`` writes)."""
     print("real-time capacity, 10 Hz per stream:")
     n10, rows10 = capacity(ten_hz(), LADDER, seconds)
     print("real-time capacity, PX4 default rates:")
     npx4, rows_px4 = capacity({}, LADDER, seconds)
+    print(f"{2 * LADDER[-1]} vehicles, two processes of {LADDER[-1]}, 10 Hz per stream:")
+    pair = _two_processes(LADDER[-1], ten_hz(), seconds)
+    for r in pair:
+        print(
+            f"  ratio {r['ratio']:.3f}  lag resets {r['lag_resets']:.0f}  CPU {100 * r['cpu']:.0f}%"
+        )
     print("speedup, 3 vehicles, PX4 default rates, --speedup 1000:")
     r3 = run(3, 1000.0, {}, seconds)
     r3_10 = run(3, 1000.0, ten_hz(), seconds)
     r1 = run(1, 1000.0, {}, seconds)
     for label, r in (("3 vehicles", r3), ("3 vehicles, 10 Hz", r3_10), ("1 vehicle", r1)):
         print(f"  {label}: ratio {r['ratio']:.1f}x  CPU {100 * r['cpu']:.0f}%", flush=True)
+    return {
+        "ten_hz": {"best": n10, "rows": rows10},
+        "px4": {"best": npx4, "rows": rows_px4},
+        "pair": pair,
+        "r3": r3,
+        "r3_10": r3_10,
+        "r1": r1,
+    }
+
+
+def _pair_text(pair: list[dict[str, float]]) -> str:
+    held = all(r["ratio"] >= 0.99 and r["lag_resets"] == 0 for r in pair)
+    ratios = " / ".join(f"{r['ratio']:.3f}" for r in pair)
+    cpus = " / ".join(f"{100 * r['cpu']:.0f} %" for r in pair)
+    return f"{'**held**' if held else 'not held'} (ratios {ratios}; {cpus} of a core each)"
+
+
+def _ratio_text(r: dict[str, float]) -> str:
+    return (
+        f"**{r['ratio']:.0f}x** ({100 * r['cpu']:.0f} % of one core, "
+        f"{r['frames_per_s'] / 1e3:.0f} k frames/s)"
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="4 s per case instead of 10 s")
+    ap.add_argument("--write", action="store_true", help="write docs/performance-emulator.md")
+    ap.add_argument(
+        "--baseline",
+        metavar="REV",
+        help="also measure the package at git revision REV, in the same run (side by side)",
+    )
+    ap.add_argument("--json-out", metavar="FILE", help="write the raw figures to FILE and stop")
+    args = ap.parse_args()
+    seconds = 4.0 if args.quick else 10.0
+    facts = machine_facts()
+    print(machine_line(facts))
+    now = measure(seconds)
+    if args.json_out:
+        Path(args.json_out).write_text(json.dumps(now))
+        return
+    base = None
+    if args.baseline:
+        print(f"baseline: the package at {args.baseline}")
+        base = measure_at_revision(
+            args.baseline, "bench_emulator.py", ["--quick"] if args.quick else []
+        )
+
+    def both(key: str, fmt) -> str:
+        return fmt(now[key]) if base is None else f"{fmt(now[key])} (was {fmt(base[key])})"
+
+    def held(d: dict) -> str:
+        return _held(d["rows"], d["best"])
+
     table = [
         (
-            "vehicles held in real time, 10 Hz per stream (13 streams + 1 Hz heartbeat)",
-            _held(rows10, n10),
+            "vehicles held in real time in one process, 10 Hz per stream "
+            "(13 streams + 1 Hz heartbeat)",
+            both("ten_hz", held),
             ">= 100",
         ),
-        ("vehicles held in real time, PX4 default onboard rates", _held(rows_px4, npx4), "-"),
+        (
+            f"{2 * LADDER[-1]} vehicles held in real time, two processes of {LADDER[-1]}, "
+            "10 Hz per stream",
+            both("pair", _pair_text),
+            ">= 500 vehicles",
+        ),
+        (
+            "vehicles held in real time in one process, PX4 default onboard rates",
+            both("px4", held),
+            "-",
+        ),
         (
             "vehicle/wall ratio, 3 vehicles, PX4 default rates, `--speedup 1000`",
-            f"**{r3['ratio']:.0f}x** ({100 * r3['cpu']:.0f} % of one core, "
-            f"{r3['frames_per_s'] / 1e3:.0f} k frames/s)",
-            ">= 60x",
+            both("r3", _ratio_text),
+            ">= 200x",
         ),
-        ("vehicle/wall ratio, 3 vehicles, 10 Hz per stream", f"{r3_10['ratio']:.0f}x", "-"),
-        ("vehicle/wall ratio, 1 vehicle, PX4 default rates", f"{r1['ratio']:.0f}x", "-"),
+        (
+            "vehicle/wall ratio, 3 vehicles, 10 Hz per stream",
+            both("r3_10", lambda r: f"{r['ratio']:.0f}x"),
+            "-",
+        ),
+        (
+            "vehicle/wall ratio, 1 vehicle, PX4 default rates",
+            both("r1", lambda r: f"{r['ratio']:.0f}x"),
+            "-",
+        ),
     ]
     lines = ["| measurement | result | target |", "| --- | --- | --- |"]
     lines += [f"| {w} | {m} | {t} |" for w, m, t in table]
@@ -161,6 +259,15 @@ def main() -> None:
     if not args.write:
         return
     cmd = command_line("bench_emulator.py", argv())
+    was = (
+        []
+        if base is None
+        else [
+            f"*(was ...)*: the same measurement of the package at {revision_name(args.baseline)},",
+            "run in the same benchmark run on the same machine (`--baseline`).",
+            "",
+        ]
+    )
     text = [
         *page_head("Emulator performance", "bench_emulator.py", cmd, facts),
         "One emulator process, one scheduler thread, 500 Hz physics, every vehicle flying (armed,",
@@ -168,13 +275,19 @@ def main() -> None:
         'for encoding and `sendto`; a client\'s cost is in its own process). "Held in real time"',
         f"= vehicle/wall ratio >= 0.99 over {seconds:g} s with no lag reset; the ladder of fleet",
         f"sizes is {', '.join(str(n) for n in LADDER)} and stops at the first that falls behind.",
+        f"{LADDER[-1]} is the most one process emulates: MAVLink system ids are 1-255, one per",
+        "vehicle of a network. A larger fleet is several processes (several networks); the",
+        f"{2 * LADDER[-1]}-vehicle row runs two at once, one per core.",
         "",
+        *was,
         *lines,
         "",
-        "Where the time goes at full speed: telemetry encoding and framing in Python and the",
-        "per-tick snapshot of each vehicle; the compiled controller + RK4 step is a small part",
-        "(`docs/performance-model.md`). Datagrams carry several frames, as PX4 does, which keeps",
-        "`sendto` calls to about one per link per tick.",
+        "Where the time goes at full speed: the compiled controller + RK4 step, telemetry",
+        "encoding (each message's fields gathered to wire order and packed by `struct` in C, one",
+        "CRC call per frame) and `sendto`; a vehicle's status fields (modes, battery, health) are",
+        "filled only on the ticks a status stream is due, its motion on every tick something is",
+        "(`docs/performance-model.md` has the physics alone). Datagrams carry several frames, as",
+        "PX4 does, which keeps `sendto` calls to about one per link per tick.",
     ]
     write_page("emulator", "\n".join(text), table, cmd, facts)
 

@@ -194,8 +194,8 @@ def paced_markdown(
         "",
         "`Runner(mission, speedup=K, lockstep=True, pace=True)`: the event-driven lockstep, the",
         "emulator's clock capped at K x the wall clock (`max`: uncapped). *Flight*: first",
-        "connection to the last vehicle command (`summary.json` `run`). *Same flight*: first formed",
-        "time, minimum separation and the driver's advances equal to the `max` run's. The",
+        "connection to the last vehicle command (`summary.json` `run`). *Same flight*: first",
+        "formed time, minimum separation and the driver's advances equal to the `max` run's. The",
         "wall-clock ladder above (`--wall-clock`, the emulator on its own clock) is the baseline.",
         "",
         "| --speedup | formed | first formed (s) | min separation (m) | flight wall (s) "

@@ -152,6 +152,46 @@ def publish(
         print(text)
 
 
+def measure_at_revision(rev: str, script: str, args: Sequence[str]) -> object:
+    """Run ``script`` (this tree's benchmark file, so the very same measurement) against the
+    package as it was at git revision ``rev``, on this machine, now; return the JSON it writes.
+
+    The revision is checked out into a temporary detached worktree and put first on
+    ``PYTHONPATH``; ``script`` is called with ``args`` plus ``--json-out FILE``. This is how a
+    page shows a baseline measured side by side with the present figures in one run, instead of
+    quoting a number from another machine or another day.
+    """
+    import subprocess
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="bench-baseline-") as tmp:
+        tree = Path(tmp) / "tree"
+        subprocess.run(
+            ["git", "-C", str(ROOT), "worktree", "add", "--detach", "-q", str(tree), rev],
+            check=True,
+        )
+        try:
+            out = Path(tmp) / "baseline.json"
+            env = {**os.environ, "PYTHONPATH": str(tree)}
+            cmd = [sys.executable, str(ROOT / "benchmarks" / script), *args, "--json-out", str(out)]
+            subprocess.run(cmd, check=True, env=env, cwd=tmp)
+            return json.loads(out.read_text())
+        finally:
+            subprocess.run(
+                ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)], check=False
+            )
+
+
+def revision_name(rev: str) -> str:
+    """``387c622`` for a revision (its short hash), or ``rev`` itself when git cannot say."""
+    import subprocess
+
+    r = subprocess.run(
+        ["git", "-C", str(ROOT), "rev-parse", "--short", rev], capture_output=True, text=True
+    )
+    return r.stdout.strip() or rev
+
+
 def argv() -> list[str]:
     """This process's arguments after the script name (to print the command on the page)."""
     return sys.argv[1:]
