@@ -227,6 +227,13 @@ class Lockstep:
                 p.detached = False
                 p.busy = True
 
+    def _idle_notify(self) -> None:
+        """Under the lock, a party just went idle: wake the driver if it can act now, i.e. if
+        no other party is still busy (while one is, the driver would only look and wait again:
+        three link threads going idle one after the other were three wake-ups per advance)."""
+        if not any(q.busy and not q.detached for q in self._parties):
+            self._cv.notify_all()
+
     def poke(self) -> None:
         """Something outside the parties changed (an interrupt): look again."""
         with self._cv:
@@ -265,7 +272,7 @@ class Lockstep:
                 p.predicate, p.deadline_s, p.stop = predicate, deadline, stop
                 p.event.clear()
                 p.busy = False
-                self._cv.notify_all()
+                self._idle_notify()
             p.event.wait(None if math.isinf(wall_end) else max(0.0, wall_end - time.monotonic()))
             with self._cv:
                 p.busy = True
@@ -288,7 +295,7 @@ class Lockstep:
         with self._cv:
             p.deadline_s, p.wake = due_s, wake
             p.busy = False
-            self._cv.notify_all()
+            self._idle_notify()
         try:
             return block()
         finally:

@@ -112,6 +112,50 @@ def known_occupied(
 
 
 @njit(cache=True)
+def window_geometry(
+    pos: np.ndarray,
+    origin: np.ndarray,
+    cell_m: float,
+    offsets: np.ndarray,
+    stack: np.ndarray,
+    set_id: np.ndarray,
+    nb: np.ndarray,
+    goals: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The static part of a tick's context (``GridPotentialPlanner._context``) for positions
+    ``(N, 2)``: each vehicle's cell clipped into the map ``(N, 2)``, its window cells
+    ``cell + offsets (K, 2)`` as ``(N, K, 2)``, their centres ``(N, K, 2)`` (m), whether each is
+    off the map or known occupied ``(N, K)`` (``known_occupied``), the centres' distances to the
+    neighbours ``nb (N, J)`` ``(N, K, J)`` (m) and each vehicle's distance to its goal ``(N,)``
+    (m): ``GridMap.cell_of`` / ``centre_of`` and ``geometry.norm``, operation for operation."""
+    n, k_cells, j_nb = pos.shape[0], offsets.shape[0], nb.shape[1]
+    n_north, n_east = stack.shape[1], stack.shape[2]
+    cell = np.empty((n, 2), dtype=np.intp)
+    cells = np.empty((n, k_cells, 2), dtype=np.intp)
+    centres = np.empty((n, k_cells, 2))
+    blocked = np.empty((n, k_cells), dtype=np.bool_)
+    nb_dist = np.empty((n, k_cells, j_nb))
+    dist_goal = np.empty(n)
+    for i in range(n):
+        ci = min(max(math.floor((pos[i, 0] - origin[0]) / cell_m), 0), n_north - 1)
+        cj = min(max(math.floor((pos[i, 1] - origin[1]) / cell_m), 0), n_east - 1)
+        cell[i, 0], cell[i, 1] = ci, cj
+        for k in range(k_cells):
+            a, b = ci + offsets[k, 0], cj + offsets[k, 1]
+            cells[i, k, 0], cells[i, k, 1] = a, b
+            cn = origin[0] + (float(a) + 0.5) * cell_m
+            ce = origin[1] + (float(b) + 0.5) * cell_m
+            centres[i, k, 0], centres[i, k, 1] = cn, ce
+            off = a < 0 or a >= n_north or b < 0 or b >= n_east
+            blocked[i, k] = True if off else stack[set_id[i], a, b]
+            for q in range(j_nb):
+                o = nb[i, q]
+                nb_dist[i, k, q] = _dist(cn, ce, pos[o, 0], pos[o, 1])
+        dist_goal[i] = _dist(pos[i, 0], pos[i, 1], goals[i, 0], goals[i, 1])
+    return cell, cells, centres, blocked, nb_dist, dist_goal
+
+
+@njit(cache=True)
 def safe_points(
     points: np.ndarray,
     origin: np.ndarray,

@@ -147,3 +147,35 @@ def test_moving_obstacle_interpolation_matches_np_interp_exactly():
         fp = RNG.uniform(-50, 50, n)
         for x in [*RNG.uniform(-1, xp[-1] + 1, 10), *xp]:
             assert _interp(float(x), xp.tolist(), fp.tolist()) == float(np.interp(x, xp, fp))
+
+
+def test_window_geometry_matches_the_numpy_context_exactly():
+    from fcdapf_mav.planner.algorithms.window import WINDOW_OFFSETS, neighbours
+    from fcdapf_mav.planner.geometry import clamp, norm
+
+    origin, cell_m, shape = np.array([-3.0, 2.5]), 1.25, (40, 32)
+    stack = RNG.random((2, *shape)) < 0.3
+    set_id = np.array([0, 1, 0, 1, 1, 0], dtype=np.intp)
+    pos = RNG.uniform([-10.0, -5.0], [60.0, 50.0], (6, 2))  # some off the map: clipped
+    pos[0] = origin  # on a cell corner
+    goals = RNG.uniform(0.0, 40.0, (6, 2))
+    nb, _ = neighbours(pos, 3, np.inf)
+    got = kernels.window_geometry(pos, origin, cell_m, WINDOW_OFFSETS, stack, set_id, nb, goals)
+    cell = clamp(np.floor((pos - origin) / cell_m).astype(np.intp), 0, np.array(shape) - 1)
+    cells = cell[:, None, :] + WINDOW_OFFSETS[None]
+    centres = origin + (cells.astype(np.float64) + 0.5) * cell_m
+    on = (cells >= 0).all(axis=-1) & (cells < np.array(shape)).all(axis=-1)
+    inside = np.clip(cells, 0, np.array(shape) - 1)
+    occupied = stack[set_id[:, None], inside[..., 0], inside[..., 1]]
+    want = (
+        cell,
+        cells,
+        centres,
+        ~on | occupied,
+        norm(centres[:, :, None, :] - pos[nb][:, None, :, :]),
+        norm(pos - goals),
+    )
+    for g, w in zip(got, want, strict=True):
+        assert g.dtype == w.dtype
+        np.testing.assert_array_equal(g, w)
+    assert (~on).any() and occupied.any()  # both kinds of blocked cell were exercised

@@ -272,10 +272,17 @@ class GridPotentialPlanner(PotentialTerms, ABC):
         p = self.params
         world = self.world
         grid = world.grid
-        cell = clamp(grid.cell_of(pos), 0, np.array(grid.shape) - 1)
-        cells = cell[:, None, :] + WINDOW_OFFSETS[None]
-        centres = grid.centre_of(cells)
-        blocked = self.known.occupied(cells)
+        nb, nb_mask = neighbours(pos, p.max_neighbours, p.neighbour_radius_m)
+        cell, cells, centres, blocked, nb_dist, dist_goal = kernels.window_geometry(
+            pos,
+            grid.origin,
+            float(grid.cell_m),
+            WINDOW_OFFSETS,
+            self.known.stack,
+            self.known.set_id,
+            nb,
+            self.goals_ne_m,
+        )
         m = moving.shape[0]
         if m:
             seen = np.isfinite(moving).all(axis=1)
@@ -309,9 +316,6 @@ class GridPotentialPlanner(PotentialTerms, ABC):
             moving_sd = np.zeros((self.n, cells.shape[1], 0))
             moving_vel = np.zeros((0, 2))
             moving_end = np.zeros((0, 2))
-        nb, nb_mask = neighbours(pos, p.max_neighbours, p.neighbour_radius_m)
-        nb_dist = norm(centres[:, :, None, :] - pos[nb][:, None, :, :])
-        dist_goal = norm(pos - self.goals_ne_m)
         return TickContext(
             t_s=t_s,
             pos=pos,
