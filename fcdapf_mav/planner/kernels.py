@@ -156,6 +156,62 @@ def window_geometry(
 
 
 @njit(cache=True)
+def _pairwise_sum(a: np.ndarray) -> float:
+    """``a.sum()`` of a 1-D float array as NumPy adds it up (its pairwise summation: plain below
+    8 items, eight running sums up to 128, halves above), so that a compiled sum of more than
+    seven terms is the same number to the last bit (tests/planner/test_planner_kernels.py)."""
+    n = a.shape[0]
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[i]
+        return res
+    if n <= 128:
+        r0, r1, r2, r3 = a[0], a[1], a[2], a[3]
+        r4, r5, r6, r7 = a[4], a[5], a[6], a[7]
+        i = 8
+        while i < n - (n % 8):
+            r0 += a[i]
+            r1 += a[i + 1]
+            r2 += a[i + 2]
+            r3 += a[i + 3]
+            r4 += a[i + 4]
+            r5 += a[i + 5]
+            r6 += a[i + 6]
+            r7 += a[i + 7]
+            i += 8
+        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+        while i < n:
+            res += a[i]
+            i += 1
+        return res
+    half = n // 2
+    half -= half % 8
+    return _pairwise_sum(a[:half]) + _pairwise_sum(a[half:])
+
+
+@njit(cache=True)
+def window_repulsion(
+    dist: np.ndarray, k: np.ndarray, length_scale_m: float, mask: np.ndarray
+) -> np.ndarray:
+    """``potential.repulsion`` at a tick's window cells: ``sum_j k_ij L / d_ikj`` over ``dist (N,
+    K, J)`` (m) with per-vehicle gains ``k (N, J)`` and ``mask (N, J)``; ``inf`` for a distance
+    <= 0, 0 for a gain <= 0 or a masked term. ``(N, K)``."""
+    n, k_cells, m = dist.shape
+    out = np.empty((n, k_cells))
+    terms = np.empty(m)
+    for i in range(n):
+        for c in range(k_cells):
+            for j in range(m):
+                g = k[i, j]
+                d = dist[i, c, j]
+                t = g * length_scale_m / max(d, 1e-300) if d > 0.0 else np.inf
+                terms[j] = t if (g > 0.0 and mask[i, j]) else 0.0
+            out[i, c] = _pairwise_sum(terms)
+    return out
+
+
+@njit(cache=True)
 def safe_points(
     points: np.ndarray,
     origin: np.ndarray,

@@ -179,3 +179,26 @@ def test_window_geometry_matches_the_numpy_context_exactly():
         assert g.dtype == w.dtype
         np.testing.assert_array_equal(g, w)
     assert (~on).any() and occupied.any()  # both kinds of blocked cell were exercised
+
+
+@pytest.mark.parametrize("m", [0, 1, 2, 7, 8, 9, 15, 16, 17, 130, 300])
+def test_window_repulsion_is_potential_repulsion_to_the_last_bit(m):
+    """Sums of more than seven terms too: NumPy adds those pairwise, and so must the kernel."""
+    from fcdapf_mav.planner.potential import repulsion
+
+    n, k_cells, length = 4, 9, 2.5
+    dist = RNG.uniform(0.05, 30.0, (n, k_cells, m)) * 10.0 ** RNG.uniform(-2, 2, (n, k_cells, m))
+    k = RNG.uniform(-1.0, 40.0, (n, m))  # some gains <= 0: no term
+    mask = RNG.random((n, m)) < 0.8
+    if m:
+        dist[0, 0, 0] = 0.0  # on the surface: inf
+        dist[2, 3, m - 1] = -0.5  # inside: inf
+        k[1, 0] = 0.0
+    got = kernels.window_repulsion(dist, k, length, mask)
+    want = repulsion(dist, k[:, None, :], length, mask[:, None, :])
+    np.testing.assert_array_equal(got, want)
+    shared = RNG.uniform(0.0, 40.0, m)  # one gain per obstacle, as the planner passes it
+    got = kernels.window_repulsion(dist, np.broadcast_to(shared, (n, m)), length, mask)
+    np.testing.assert_array_equal(got, repulsion(dist, shared, length, mask[:, None, :]))
+    if m >= 8:
+        assert np.isfinite(want).any()  # the comparison is about finite sums, not only inf

@@ -3,17 +3,19 @@
 Attraction to the goal and repulsion from other vehicles, known static obstacles and visible moving
 obstacles, each evaluated at the window cells ``(N, K)`` of one tick (:class:`TickContext`) with the
 per-vehicle gains the planner holds. A method's ``window_potential`` adds the terms it uses
-(``fcd.py``: attraction only; ``fcdapf.py``: all four).
+(``fcd.py``: attraction only; ``fcdapf.py``: all four). The repulsions are
+``potential.repulsion``, compiled for the window (``kernels.window_repulsion``, the same sums).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from fcdapf_mav.planner import kernels
 from fcdapf_mav.planner.algorithms.contract import PlannerParams
 from fcdapf_mav.planner.algorithms.window import TickContext
 from fcdapf_mav.planner.grid import KnownMaps, World
-from fcdapf_mav.planner.potential import attraction, repulsion
+from fcdapf_mav.planner.potential import attraction
 
 
 class PotentialTerms:
@@ -36,9 +38,11 @@ class PotentialTerms:
     def vehicle_repulsion(self, ctx: TickContext) -> np.ndarray:
         """Sum of ``k_Rj / (d_j / L)`` over each vehicle's neighbours at the window cells ``(N,
         K)``."""
-        k = self.k_vehicle[ctx.nb][:, None, :]
-        return repulsion(
-            ctx.nb_dist, k, self.params.potential.length_scale_m, ctx.nb_mask[:, None, :]
+        return kernels.window_repulsion(
+            ctx.nb_dist,
+            self.k_vehicle[ctx.nb],
+            self.params.potential.length_scale_m,
+            ctx.nb_mask,
         )
 
     def static_repulsion(self, ctx: TickContext) -> np.ndarray:
@@ -46,19 +50,22 @@ class PotentialTerms:
         if not len(self.world.static):
             return np.zeros(ctx.cells.shape[:2])
         sd = self.world.static.signed_distance(ctx.centres) - self.world.safety_radius_m
-        return repulsion(
-            sd, self.k_static, self.params.potential.length_scale_m, self.known.known[:, None, :]
+        return kernels.window_repulsion(
+            sd,
+            np.broadcast_to(self.k_static, self.known.known.shape),
+            self.params.potential.length_scale_m,
+            self.known.known,
         )
 
     def moving_repulsion(self, ctx: TickContext) -> np.ndarray:
         """Sum of ``k / (d / L)`` over the visible moving obstacles ``(N, K)``."""
         if ctx.moving_sd.shape[-1] == 0:
             return np.zeros(ctx.cells.shape[:2])
-        return repulsion(
+        return kernels.window_repulsion(
             ctx.moving_sd,
-            self.k_moving,
+            np.broadcast_to(self.k_moving, ctx.moving_visible.shape),
             self.params.potential.length_scale_m,
-            ctx.moving_visible[:, None, :],
+            ctx.moving_visible,
         )
 
     def euclidean_attraction(self, ctx: TickContext) -> np.ndarray:
