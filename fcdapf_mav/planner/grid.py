@@ -30,6 +30,7 @@ one occupancy layer.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -70,10 +71,12 @@ class GridMap:
         """``(n_north, n_east)``."""
         return (int(self.n_north), int(self.n_east))
 
-    @property
+    @functools.cached_property
     def origin(self) -> np.ndarray:
-        """Origin ``(2,)`` (m)."""
-        return np.asarray(self.origin_ne_m, dtype=np.float64)
+        """Origin ``(2,)`` (m), read-only (built once: every tick reads it several times)."""
+        o = np.array(self.origin_ne_m, dtype=np.float64)
+        o.flags.writeable = False
+        return o
 
     @property
     def size_ne_m(self) -> np.ndarray:

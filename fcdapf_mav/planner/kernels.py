@@ -156,6 +156,42 @@ def window_geometry(
 
 
 @njit(cache=True)
+def nearest_neighbours(pos: np.ndarray, j: int, radius_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """``window.neighbours`` by its distance matrix: for positions ``(N, 2)`` the ``j`` nearest
+    other vehicles of each ``(N, j)`` (nearest first, ties in index order: a stable sort of the
+    squared distances, the vehicle itself last) and whether each is within ``radius_m``."""
+    n = pos.shape[0]
+    order = np.empty((n, j), dtype=np.intp)
+    mask = np.empty((n, j), dtype=np.bool_)
+    d2 = np.empty(n)
+    r2 = radius_m * radius_m
+    for i in range(n):
+        for q in range(n):
+            dn, de = pos[i, 0] - pos[q, 0], pos[i, 1] - pos[q, 1]
+            d2[q] = dn * dn + de * de
+        d2[i] = np.inf
+        idx = np.argsort(d2, kind="mergesort")
+        for q in range(j):
+            order[i, q] = idx[q]
+            mask[i, q] = d2[idx[q]] <= r2
+    return order, mask
+
+
+@njit(cache=True)
+def max_abs(a: np.ndarray) -> float:
+    """``np.abs(a).max()`` (NaN if an element is NaN, as NumPy's; NaN for an empty array, where
+    NumPy raises): the simulator's stall test, every step."""
+    m = 0.0 if a.size else np.nan
+    for x in a.flat:
+        y = abs(x)
+        if not y <= m:
+            m = y  # a NaN wins, as in np.max
+            if m != m:
+                return m
+    return m
+
+
+@njit(cache=True)
 def _pairwise_sum(a: np.ndarray) -> float:
     """``a.sum()`` of a 1-D float array as NumPy adds it up (its pairwise summation: plain below
     8 items, eight running sums up to 128, halves above), so that a compiled sum of more than

@@ -222,7 +222,7 @@ def simulate(
         if since is not None and t - since >= hold and t >= moving_done_s:
             exit_reason = "formed"
             break
-        if np.abs(vel).max() > STALL_SPEED_M_S:
+        if kernels.max_abs(vel) > STALL_SPEED_M_S:
             still_since = None
         elif still_since is None:
             still_since = t

@@ -202,3 +202,24 @@ def test_window_repulsion_is_potential_repulsion_to_the_last_bit(m):
     np.testing.assert_array_equal(got, repulsion(dist, shared, length, mask[:, None, :]))
     if m >= 8:
         assert np.isfinite(want).any()  # the comparison is about finite sums, not only inf
+
+
+def test_nearest_neighbours_and_max_abs_match_numpy_exactly():
+    from fcdapf_mav.planner.algorithms.window import neighbours
+
+    pos = RNG.uniform(-30, 30, (12, 2))
+    pos[5] = pos[2]  # a tie: the stable order keeps index order
+    for j, radius in ((3, 15.0), (11, np.inf), (1, 0.0)):
+        n = pos.shape[0]
+        d2 = ((pos[:, None, :] - pos[None, :, :]) ** 2).sum(axis=-1)
+        d2[np.arange(n), np.arange(n)] = np.inf
+        order = np.argsort(d2, axis=1, kind="stable")[:, :j]
+        mask = d2[np.arange(n)[:, None], order] <= radius * radius
+        got_order, got_mask = kernels.nearest_neighbours(pos, j, radius)
+        np.testing.assert_array_equal(got_order, order)
+        np.testing.assert_array_equal(got_mask, mask)
+        np.testing.assert_array_equal(neighbours(pos, j, radius)[0], order)  # the planner's call
+    v = RNG.uniform(-3, 3, (5, 3))
+    assert kernels.max_abs(v) == np.abs(v).max()
+    v[2, 1] = np.nan
+    assert np.isnan(kernels.max_abs(v))

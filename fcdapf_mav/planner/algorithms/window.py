@@ -10,6 +10,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from fcdapf_mav.planner import kernels
+
 # The 3 x 3 window: index k = 0..7 is the neighbour at bearing k * 45 deg (N, NE, E, SE, S, SW, W,
 # NW), index 8 is the vehicle's own cell. Offsets are (d_north, d_east) in cells.
 WINDOW_OFFSETS = np.array(
@@ -77,11 +79,9 @@ def neighbours(
     if use_tree is None:
         use_tree = n >= KDTREE_MIN_VEHICLES
     if not use_tree:
-        d2 = ((pos_ne_m[:, None, :] - pos_ne_m[None, :, :]) ** 2).sum(axis=-1)
-        d2[np.arange(n), np.arange(n)] = np.inf
-        order = np.argsort(d2, axis=1, kind="stable")[:, :j]
-        mask = d2[rows, order] <= radius_m * radius_m
-        return order, mask
+        return kernels.nearest_neighbours(
+            np.ascontiguousarray(pos_ne_m, dtype=np.float64), j, radius_m
+        )
     tree = cKDTree(pos_ne_m)
     ub = radius_m * (1 + 1e-12) if math.isfinite(radius_m) else np.inf
     d, idx = tree.query(pos_ne_m, k=j + 1, distance_upper_bound=ub)
