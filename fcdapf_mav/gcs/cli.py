@@ -99,6 +99,13 @@ def build_parser() -> argparse.ArgumentParser:
         "vehicle's, whatever the ground station does (not deterministic; K at most "
         f"{WALL_CLOCK_MAX_SPEEDUP:g})",
     )
+    p.add_argument(
+        "--emulator-process",
+        action="store_true",
+        help="built-in emulator: run it in a process of its own, on its own clock at K x real "
+        "time (implies --wall-clock; the ground station keeps its core, as with external "
+        "vehicles): what many vehicles need, e.g. missions/v_formation_100.yaml",
+    )
     p.add_argument("--run-dir", help="write the run here instead of <log.dir>/<timestamp>/")
     p.add_argument("--check", action="store_true", help="validate the mission and exit")
     g = p.add_mutually_exclusive_group()
@@ -141,8 +148,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         level=logging.DEBUG if args.verbose else logging.ERROR if args.quiet else logging.WARNING,
         format="%(asctime)s %(levelname)s %(name)s: %(message)s",
     )
+    if args.emulator_process:
+        args.wall_clock = True  # its own process, its own clock: no lockstep across processes
     if args.lockstep and args.wall_clock:
-        print("fcdapf-gcs: --lockstep and --wall-clock exclude each other", file=sys.stderr)
+        print(
+            "fcdapf-gcs: --lockstep excludes --wall-clock and --emulator-process",
+            file=sys.stderr,
+        )
         return EXIT_INVALID
     speedup = args.speedup if args.speedup is not None else math.inf if args.lockstep else 1.0
     if args.wall_clock and speedup > WALL_CLOCK_MAX_SPEEDUP:
@@ -172,8 +184,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not mission.uses_emulator:
         if args.lockstep or args.wall_clock or math.isinf(speedup):
             print(
-                "fcdapf-gcs: --lockstep, --wall-clock and --speedup max need the built-in "
-                "emulator (the mission names vehicle connections)",
+                "fcdapf-gcs: --lockstep, --wall-clock, --emulator-process and --speedup max "
+                "need the built-in emulator (the mission names vehicle connections)",
                 file=sys.stderr,
             )
             return EXIT_INVALID
@@ -196,6 +208,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         status=status,
         lockstep=lockstep,
         pace=lockstep and not math.isinf(speedup),
+        emulator_process=args.emulator_process,
     )
 
     # A signal handler runs on the main thread between two bytecodes, maybe inside a lock the

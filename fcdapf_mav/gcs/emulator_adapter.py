@@ -284,9 +284,21 @@ def traffic_specs(mission: Mission) -> tuple[TrafficSpec, ...]:
 
 def emulator_config(mission: Mission, speedup: float, **options: Any) -> EmulatorConfig:
     """The ``EmulatorConfig`` that flies ``mission`` (opens nothing)."""
+    from fcdapf_mav.emulator.config import EmulatorConfig
+    from fcdapf_mav.emulator.errors import EmulatorConfigError
+
+    kwargs = emulator_fields(mission, speedup, **options)
     try:
-        from fcdapf_mav.emulator.config import PX4_SITL_HOME, EmulatorConfig
-        from fcdapf_mav.emulator.errors import EmulatorConfigError
+        return EmulatorConfig(**kwargs)
+    except (EmulatorConfigError, TypeError) as exc:
+        raise EmulatorUnavailable(f"cannot configure the built-in emulator: {exc}") from exc
+
+
+def emulator_fields(mission: Mission, speedup: float, **options: Any) -> dict[str, Any]:
+    """The ``EmulatorConfig`` fields that fly ``mission``: the scenario's starts and moving
+    obstacles, one shared frame at ``home``, ports the OS picks (opens nothing)."""
+    try:
+        from fcdapf_mav.emulator.config import PX4_SITL_HOME
         from fcdapf_mav.emulator.harness import free_udp_ports
     except ImportError as exc:  # pragma: no cover - the emulator ships with the package
         raise EmulatorUnavailable(
@@ -322,10 +334,7 @@ def emulator_config(mission: Mission, speedup: float, **options: Any) -> Emulato
         # ArduPilot SITL's SERIAL0: a TCP server per instance, on a port the OS picks
         kwargs.update(base_port=0, udp_out_base=None)
     kwargs.update(options)
-    try:
-        return EmulatorConfig(**kwargs)
-    except (EmulatorConfigError, TypeError) as exc:
-        raise EmulatorUnavailable(f"cannot configure the built-in emulator: {exc}") from exc
+    return kwargs
 
 
 def start(

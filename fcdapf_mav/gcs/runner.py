@@ -42,11 +42,12 @@ from typing import Any
 import numpy as np
 
 from fcdapf_mav.formation_detector import FormationCriterion, FormationDetector, FormationStatus
-from fcdapf_mav.gcs import emulator_adapter, scenario_adapter
+from fcdapf_mav.gcs import emulator_adapter, emulator_process, scenario_adapter
 from fcdapf_mav.gcs.alignment import align_to_map
 from fcdapf_mav.gcs.arming import arm_when_ready
 from fcdapf_mav.gcs.clock import Clock, FleetClock, ScaledClock, wait_until
 from fcdapf_mav.gcs.emulator_adapter import EmulatorHandle
+from fcdapf_mav.gcs.emulator_process import EmulatorProcess
 from fcdapf_mav.gcs.errors import GcsError, MissionAborted
 from fcdapf_mav.gcs.failsafe import make_all_safe, make_safe
 from fcdapf_mav.gcs.fanout import for_each_vehicle
@@ -83,9 +84,19 @@ class Runner:
         lockstep: bool = False,
         paced_lockstep: bool = False,
         pace: bool = False,
+        emulator_process: bool = False,
     ) -> None:
         if lockstep and not mission.uses_emulator:
             raise GcsError("lockstep needs the built-in emulator (no vehicle connections)")
+        if emulator_process and (
+            lockstep
+            or not mission.uses_emulator
+            or any(v.link != "pymavlink" for v in mission.vehicles)
+        ):
+            raise GcsError(
+                "the emulator in a process of its own runs on its own clock: it needs the "
+                "built-in emulator (no vehicle connections), pymavlink links and no lockstep"
+            )
         self.mission = mission
         self.speedup = speedup
         self.lockstep = lockstep
@@ -95,6 +106,9 @@ class Runner:
         lockstep driver can wait for) and ``paced_lockstep=True`` (a benchmark's baseline) fly
         this way; pymavlink links otherwise run on the event-driven :class:`Lockstep` driver."""
         self.pace = pace
+        self.emulator_process = emulator_process
+        """The built-in emulator in a child process on its own wall clock
+        (:mod:`.emulator_process`); the links read its time as external vehicles' time."""
         """Event-driven lockstep: vehicle time never ahead of ``speedup`` x wall time (what
         ``fcdapf-gcs --speedup K`` flies); False: as fast as the work (``--speedup max``)."""
         self.driver: Lockstep | None = None
@@ -105,7 +119,7 @@ class Runner:
         self.record_setpoint_times = record_setpoint_times
         self.links: list[VehicleLink] = []
         self.clock: Clock = ScaledClock(speedup)
-        self.emulator: EmulatorHandle | None = None
+        self.emulator: EmulatorHandle | EmulatorProcess | None = None
         self.tlog: TlogWriter | None = None
         self._interrupt = threading.Event()
         self.phase = "init"
@@ -219,6 +233,8 @@ class Runner:
         asked: float | str = self.speedup
         if not self.mission.uses_emulator:
             clock, asked = "the vehicles' own (time_boot_ms)", "n/a"
+        elif self.emulator_process:
+            clock = "wall: the emulator runs on its own, in a process of its own"
         elif not self.lockstep:
             clock = "wall: the emulator runs on its own"
         elif self.driver is None:
@@ -246,7 +262,14 @@ class Runner:
         self.phase = "connect"
         assert self.run_dir is not None
         conns: list[tuple[str, int | None]]
-        if m.uses_emulator:
+        clocks: list[Clock]
+        if self.emulator_process:
+            self.emulator = emulator_process.start(m, self.speedup, **self.emulator_options)
+            conns = list(zip(self.emulator.connections, self.emulator.sysids, strict=True))
+            fleet = FleetClock(self.speedup)
+            self.clock = fleet
+            clocks = [fleet.vehicle_clock() for _ in conns]
+        elif m.uses_emulator:
             self.emulator = emulator_adapter.start(
                 m,
                 self.speedup,
@@ -262,7 +285,7 @@ class Runner:
                 )
                 self.driver.bind(self.driver.enter("runner"))
                 self.clock = self.driver
-            clocks: list[Clock] = [self.clock] * len(conns)
+            clocks = [self.clock] * len(conns)
         else:
             conns = [(v.connection.pymavlink, v.sysid) for v in m.vehicles]  # type: ignore[union-attr]
             fleet = FleetClock(self.speedup)
