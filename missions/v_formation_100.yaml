@@ -143,10 +143,24 @@ autopilot: auto                   # from the heartbeat; the emulator flavour is 
 home: {lat_deg: 47.397742, lon_deg: 8.545594, alt_m: 488.0}   # map origin
 # no `vehicles` list: every scenario vehicle flies on the built-in emulator, system id i + 1
 flight: {at_end: land, hold_s: 3.0}
-rates: {setpoint_hz: 20, plan_hz: 20, heartbeat_hz: 1, status_hz: 2}
+rates:
+  setpoint_hz: 20
+  plan_hz: 20
+  heartbeat_hz: 1
+  status_hz: 2
+  # Only what the ground station reads, at the rate it reads it: 100 vehicles at the defaults
+  # (90 messages/s each) are 9,000 messages a second for one Python process to decode. Position
+  # at 25 Hz: the 20 Hz planner never sees one older than 40 ms. No GLOBAL_POSITION_INT beyond
+  # 1 Hz (the built-in emulator reports in the map frame: no alignment from GPS), attitude and
+  # battery only for the log, no PX4 target echo or time sync.
+  telemetry_hz: {LOCAL_POSITION_NED: 25, ATTITUDE: 2, GLOBAL_POSITION_INT: 1,
+                 EXTENDED_SYS_STATE: 2, SYS_STATUS: 1, GPS_RAW_INT: 1, BATTERY_STATUS: 0.5,
+                 POSITION_TARGET_LOCAL_NED: 0, TIMESYNC: 0}
 timeouts: {heartbeat_s: 10, armable_s: 60, command_ack_s: 0.5, command_retries: 10, mode_s: 5,
            takeoff_s: 40, formation_s: 300, land_s: 60, link_loss_s: 3}
 failsafe: {link_loss: land, refusal: land, planner_error: land, interrupt: land}
 gcs: {sysid: 255, compid: 190}
-emulator: {autopilot: px4}
+# streams: mission - the emulated vehicles boot at rates.telemetry_hz (a PX4 with its mavlink
+# instance configured so), not at PX4's 400 messages a second each until the ground station asks
+emulator: {autopilot: px4, streams: mission}
 log: {dir: runs}

@@ -319,6 +319,8 @@ def emulator_fields(mission: Mission, speedup: float, **options: Any) -> dict[st
         "traffic": traffic,
         "traffic_epoch_s": TRAFFIC_WAIT_EPOCH_S,
     }
+    if mission.emulator_streams == "mission":
+        kwargs["rates_hz"] = dict(mission.rates.telemetry_hz)
     keys = {k.key for k in (mission.signing_of(i) for i in range(n)) if k is not None}
     if len(keys) > 1:
         raise EmulatorUnavailable(

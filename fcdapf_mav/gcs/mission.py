@@ -129,6 +129,11 @@ class Mission:
     gcs_sysid: int = _default(GcsSection, "sysid")
     gcs_compid: int = _default(GcsSection, "compid")
     emulator_autopilot: str = "px4"
+    emulator_streams: str = "autopilot"
+    """The built-in emulator's telemetry rates at boot: ``autopilot`` (the flavour's own, the
+    ground station then sets ``rates.telemetry_hz``) or ``mission`` (``rates.telemetry_hz``
+    already, as a PX4 whose ``mavlink`` instance is started in a configured mode: a hundred
+    vehicles then never send the flavour's 400 messages a second each while they connect)."""
     home: GeoPoint | None = None
     """Geodetic position of the map origin (None: the emulator's default home)."""
     log_dir: Path = Path(_default(LogSection, "dir"))
@@ -241,6 +246,7 @@ def parse_mission(doc: Any, source: str = "<mission>", base_dir: Path | None = N
         gcs_sysid=f.gcs.sysid,
         gcs_compid=f.gcs.compid,
         emulator_autopilot=_emulator_autopilot(f.emulator, f.autopilot),
+        emulator_streams=f.emulator.streams,
         home=None if f.home is None else GeoPoint(f.home.lat_deg, f.home.lon_deg, f.home.alt_m),
         log_dir=Path(f.log.dir),
     )

@@ -262,6 +262,11 @@ class EmulatorSection(FileModel):
     """``emulator``: flavour of the built-in emulator (default: ``autopilot``, else px4)."""
 
     autopilot: Literal["px4", "ardupilot"] | None = None
+    streams: Literal["autopilot", "mission"] = Field(
+        default="autopilot",
+        description="the emulated vehicles' telemetry rates at boot: the flavour's own "
+        "(autopilot) or rates.telemetry_hz (mission)",
+    )
 
 
 class LogSection(FileModel):
