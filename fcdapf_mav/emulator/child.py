@@ -16,7 +16,8 @@ file or the command line:
   bound, or ``{"error": "..."}`` and exit 2;
 * then each parent line is a request, answered by one line: ``{"op": "world"}`` starts the
   traffic epoch now (``{"world_s": t}``), ``{"op": "stats"}`` returns the scheduler's counters
-  (``{"vehicle_time_s", "wall_time_s", "lag_resets", "ticks"}``);
+  (``{"vehicle_time_s", "wall_time_s", "lag_resets", "ticks", "cpu_s"}``, the last the
+  child's processor time);
 * end of stdin (the parent closed it, or died): the emulator stops and the child exits 0.
 """
 
@@ -24,6 +25,7 @@ from __future__ import annotations
 
 import json
 import sys
+import time
 from typing import IO, Any
 
 from fcdapf_mav.emulator.config import EmulatorConfig
@@ -47,6 +49,7 @@ def _answer(emu: Emulator, request: dict[str, Any]) -> dict[str, Any]:
             "wall_time_s": st.wall_time_s,
             "lag_resets": st.lag_resets,
             "ticks": st.ticks,
+            "cpu_s": time.process_time(),
         }
     return {"error": f"unknown request {request!r}; expected op 'world' or 'stats'"}
 

@@ -39,6 +39,10 @@ FLEET_GRACE_WALL_S = 1.0
 SOURCE_GRACE_WALL_S = 2.0
 """Wall seconds the in-process emulator's time may stand still (outside lockstep holds) before
 it runs on by itself (its thread is dead, or the machine is starved)."""
+FLEET_READ_QUANTUM_S = 0.001
+"""Vehicle seconds within which the fleet's time is read once for every caller: each read visits
+every vehicle clock, and a hundred link threads read it a few thousand times a second (an
+O(N^2) cost that took a tenth of a core at 100 vehicles); 1 ms is far below any period."""
 BACKSTOP_RATE = 1.0
 """Vehicle seconds per wall second of a stalled clock: real time, the slowest a vehicle lives
 (a vehicle sped up K times runs K times faster than this)."""
@@ -235,6 +239,8 @@ class FleetClock:
         self._vehicles: list[VehicleClock] = []
         self._lock = threading.Lock()
         self._stall = _Stall(FLEET_GRACE_WALL_S)
+        self._last_read: tuple[float, float] = (-1.0, 0.0)
+        """(wall, value) of the latest full read (see :data:`FLEET_READ_QUANTUM_S`)."""
 
     def vehicle_clock(self) -> VehicleClock:
         """A new vehicle clock on this run's axis."""
@@ -245,6 +251,11 @@ class FleetClock:
 
     def now_s(self) -> float:
         wall = time.monotonic()
+        read_wall, value = self._last_read
+        if 0.0 <= wall - read_wall < FLEET_READ_QUANTUM_S / max(self.speedup, 1.0):
+            # every vehicle clock only runs forward: the value read a moment ago is behind the
+            # true one by at most the quantum, and the clock stays monotonic
+            return value
         samples = [t for v in list(self._vehicles) if (t := v.sample_time_s(wall)) is not None]
         if samples:
             self.speedup = max(v.speedup for v in self._vehicles if v.heard)
@@ -252,7 +263,9 @@ class FleetClock:
         else:
             t = (wall - self._wall0) * self.speedup
         with self._lock:
-            return self._stall.advance(t, wall)
+            value = self._stall.advance(t, wall)
+            self._last_read = (wall, value)
+            return value
 
     def observe(self, time_boot_ms: int) -> None:
         """Samples go to the vehicle clocks."""

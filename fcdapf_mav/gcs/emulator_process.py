@@ -110,7 +110,7 @@ class EmulatorProcess:
 
     def stats(self) -> dict[str, Any]:
         """The scheduler's counters: ``vehicle_time_s``, ``wall_time_s``, ``lag_resets``,
-        ``ticks``."""
+        ``ticks``, and ``cpu_s`` the child's processor time (s)."""
         return self._ask("stats")
 
     def stop(self) -> None:

@@ -114,14 +114,23 @@ class TlogWriter:
 
         A no-op after :meth:`close` (links may still be draining while the run shuts down).
         """
-        if not is_mavlink_packet(raw):
-            raise TlogError(f"not a MAVLink packet ({len(raw)} bytes, first {raw[:1].hex()!r})")
+        self.write_many([raw], t_s)
+
+    def write_many(self, raws: list[bytes], t_s: float) -> None:
+        """Queue raw MAVLink packets all seen at vehicle time ``t_s``, in order, as
+        :meth:`write` would one by one: under one acquisition of the writer's lock, which a
+        hundred link threads otherwise queue on for every frame they receive."""
+        for raw in raws:
+            if not is_mavlink_packet(raw):
+                raise TlogError(f"not a MAVLink packet ({len(raw)} bytes, first {raw[:1].hex()!r})")
         with self._lock:
             if self._fd is None:
                 return
-            self._pending += _STAMP.pack(self.stamp_us(t_s))
-            self._pending += raw
-            self.records_written += 1
+            stamp = _STAMP.pack(self.stamp_us(t_s))
+            for raw in raws:
+                self._pending += stamp
+                self._pending += raw
+            self.records_written += len(raws)
             now = time.monotonic()
             if (
                 len(self._pending) >= self.flush_bytes

@@ -168,9 +168,9 @@ class LinkIO:
         if self._sysid is None:
             self._sysid = rx.sysid
         raw_packets = raw_lost = 0
+        if self.tlog is not None:
+            self.tlog.write_many([msg.get_msgbuf() for msg in accepted], now)
         for msg in accepted:
-            if self.tlog is not None:
-                self.tlog.write(msg.get_msgbuf(), now)
             if isinstance(msg, RawFrame):
                 # logged and counted only: nothing of the vehicle state is in it
                 raw_packets += 1
