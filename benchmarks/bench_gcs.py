@@ -2,7 +2,7 @@
 
     python benchmarks/bench_gcs.py [--quick] [--write] [--json FILE]
 
-Everything takes about 5 minutes on an idle machine; ``--quick`` skips the 3-vehicle speedup-1 run
+Everything takes about 10 minutes on an idle machine; ``--quick`` skips the 3-vehicle speedup-1 run
 and shortens the ladder; ``--write`` writes ``docs/performance-gcs.md`` and its block of
 ``docs/performance.md``; ``--json`` keeps the raw numbers.
 
@@ -23,6 +23,12 @@ emulator in the same process (what ``fcdapf-gcs --mission M --speedup K`` does).
    the same flight.
 5. ``--speedup K`` as the command flies it (the event-driven lockstep paced at K): every K the
    same flight, none lost as a failsafe.
+6. Many vehicles in real time (``--wall-clock``, speedup 1): the 30-vehicle row mission with the
+   emulator in the ground station's process (the baseline) and in a process of its own
+   (``--emulator-process``), and ``missions/v_formation_100.yaml`` in a process of its own:
+   setpoint intervals (pooled and the worst vehicle's p99), vehicle/wall ratio, the processor
+   share of the ground station's and the emulator's process, links reported lost, formed.
+   ``--many`` runs this section alone (about 5 minutes), printing its table.
 
 This script measures; the page and its headline rows are written from the numbers by
 ``benchmarks/gcs_page.py``.
@@ -34,6 +40,7 @@ import argparse
 import dataclasses
 import json
 import logging
+import os
 import sys
 import tempfile
 import time
@@ -41,7 +48,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from gcs_page import lockstep_markdown, markdown, paced_markdown
+from gcs_page import lockstep_markdown, many_markdown, markdown, paced_markdown
 from pages import argv, command_line, machine_facts, write_page
 
 from fcdapf_mav.gcs.mission import Mission, load_mission, parse_mission
@@ -104,46 +111,81 @@ def _outcome(res: RunResult) -> dict[str, Any]:
     }
 
 
-def fly(m: Mission, speedup: float, run_dir: Path, lockstep: bool = False) -> dict[str, Any]:
+def fly(
+    m: Mission,
+    speedup: float,
+    run_dir: Path,
+    lockstep: bool = False,
+    emulator_process: bool = False,
+) -> dict[str, Any]:
+    """One run; ``emulator_process``: the emulator in a child process (``fcdapf-gcs
+    --emulator-process``), its counters read as it stops."""
     runner = Runner(
-        m, speedup=speedup, run_dir=run_dir, record_setpoint_times=True, lockstep=lockstep
+        m,
+        speedup=speedup,
+        run_dir=run_dir,
+        record_setpoint_times=True,
+        lockstep=lockstep,
+        emulator_process=emulator_process,
     )
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     res: RunResult = runner.run()
-    wall = time.perf_counter() - t0
-    st = runner.emulator.emulator.stats()
+    wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
+    emu = runner.emulator
+    if emulator_process:
+        st = emu.final_stats or {}
+        vehicle_s, emu_wall = st.get("vehicle_time_s", 0.0), st.get("wall_time_s", 0.0)
+        ratio = vehicle_s / emu_wall if emu_wall > 0 else 0.0
+        lag, emu_cpu = st.get("lag_resets"), st.get("cpu_s")
+    else:
+        es = emu.emulator.stats()
+        vehicle_s, ratio, lag, emu_cpu = es.vehicle_time_s, es.speed_ratio, es.lag_resets, None
     out: dict[str, Any] = {
         **_outcome(res),
         "wall_s": wall,
-        "vehicle_s": st.vehicle_time_s,
-        "speed_ratio": st.speed_ratio,
-        "lag_resets": st.lag_resets,
+        "vehicle_s": vehicle_s,
+        "speed_ratio": ratio,
+        "lag_resets": lag,
+        "gcs_cpu_share": cpu / wall,
+        "emulator_cpu_share": None if emu_cpu is None else emu_cpu / wall,
+        "links_lost": sum(1 for link in runner.links if getattr(link, "link_losses", 0)),
         "plan_ticks": res.plan_ticks,
         "plan_ms_p50": 1e3 * float(np.median(res.plan_wall_s)) if res.plan_wall_s else None,
     }
     if res.planning_vehicle_s is not None:
-        t_a, t_b = res.planning_vehicle_s
-        dv, dw = [], []
-        for name, tv in res.setpoint_times_s.items():
-            tv_arr = np.array(tv)
-            tw_arr = np.array(res.setpoint_wall_s[name])
-            keep = (tv_arr > t_a + 0.5) & (tv_arr < t_b)
-            dv.append(np.diff(tv_arr[keep]))
-            dw.append(np.diff(tw_arr[keep]))
-        v = np.concatenate(dv) if dv else np.zeros(0)
-        w = np.concatenate(dw) if dw else np.zeros(0)
-        if v.size:
-            out["interval_vehicle_ms"] = {
-                "p50": 1e3 * float(np.percentile(v, 50)),
-                "p99": 1e3 * float(np.percentile(v, 99)),
-                "max": 1e3 * float(v.max()),
-            }
-            out["interval_wall_ms"] = {
-                "p50": 1e3 * float(np.percentile(w, 50)),
-                "p99": 1e3 * float(np.percentile(w, 99)),
-                "max": 1e3 * float(w.max()),
-            }
+        out.update(_intervals(res))
     return out
+
+
+def _ms(x: np.ndarray) -> dict[str, float]:
+    return {
+        "p50": 1e3 * float(np.percentile(x, 50)),
+        "p99": 1e3 * float(np.percentile(x, 99)),
+        "max": 1e3 * float(x.max()),
+    }
+
+
+def _intervals(res: RunResult) -> dict[str, Any]:
+    """Setpoint intervals from 0.5 s after the planning start to its end: all vehicles pooled
+    (vehicle and wall time), and the worst vehicle's own p99 (vehicle time)."""
+    assert res.planning_vehicle_s is not None
+    t_a, t_b = res.planning_vehicle_s
+    dv, dw = [], []
+    for name, tv in res.setpoint_times_s.items():
+        tv_arr = np.array(tv)
+        tw_arr = np.array(res.setpoint_wall_s[name])
+        keep = (tv_arr > t_a + 0.5) & (tv_arr < t_b)
+        dv.append(np.diff(tv_arr[keep]))
+        dw.append(np.diff(tw_arr[keep]))
+    v = np.concatenate(dv) if dv else np.zeros(0)
+    if not v.size:
+        return {}
+    per_vehicle = [1e3 * float(np.percentile(d, 99)) for d in dv if d.size]
+    return {
+        "interval_vehicle_ms": _ms(v),
+        "interval_wall_ms": _ms(np.concatenate(dw)),
+        "worst_vehicle_p99_ms": max(per_vehicle),
+    }
 
 
 class EventTimes(StatusBoard):
@@ -202,6 +244,31 @@ def offline_ttf(m: Mission, algorithm: str) -> float:
     return float(compute_metrics(res).first_formed_s)
 
 
+MANY = (
+    ("30 vehicles (row), emulator in the ground station's process", "row30", False),
+    ("30 vehicles (row), emulator in its own process", "row30", True),
+    ("100 vehicles (`v_formation_100`), emulator in its own process", "v_formation_100", True),
+)
+"""Section 6: label, mission, ``--emulator-process``. The first row is the way the ground
+station flew many vehicles before the emulator could run in a process of its own: the
+baseline, measured in the same run."""
+
+
+def many_vehicles(tmp: Path) -> dict[str, Any]:
+    """Section 6: ``fcdapf-gcs --mission M --wall-clock [--emulator-process]`` at speedup 1."""
+    out: dict[str, Any] = {}
+    for label, name, own_process in MANY:
+        m = row_mission(30, tmp) if name == "row30" else load_mission(MISSIONS / f"{name}.yaml")
+        n = len(m.vehicles)
+        out[label] = {
+            "vehicles": n,
+            **fly(m, 1.0, tmp / f"many_{len(out)}", emulator_process=own_process),
+            "load_after": os.getloadavg()[0],
+        }
+        print(label, json.dumps(out[label]), flush=True)
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="skip the speedup-1 run")
@@ -210,13 +277,26 @@ def main() -> int:
     ap.add_argument(
         "--lockstep-runs", type=int, default=3, help="driven lockstep runs of section 4"
     )
+    ap.add_argument(
+        "--many",
+        action="store_true",
+        help="only section 6 (30 and 100 vehicles in real time); not with --write",
+    )
     args = ap.parse_args()
+    if args.many and args.write:
+        ap.error("--many measures one section: --write writes the whole page")
     logging.basicConfig(level=logging.ERROR)
     facts = machine_facts()
     default_surface()  # compiled once per process, outside every measurement
     tmp = Path(tempfile.mkdtemp(prefix="bench_gcs_"))
     exp1 = load_mission(MISSIONS / "v_formation.yaml")
     results: dict[str, Any] = {"machine": facts}
+    if args.many:
+        results["many"] = many_vehicles(tmp)
+        print(many_markdown(results["many"])[0])
+        if args.json:
+            Path(args.json).write_text(json.dumps(results, indent=1, default=float) + "\n")
+        return 0
 
     # 1. setpoint stream: 3 and 30 vehicles
     stream: dict[str, Any] = {}
@@ -266,13 +346,17 @@ def main() -> int:
         runs[f"{k:g}"] = paced(exp1, k, tmp / f"paced_{k:g}")
         print("paced", k, json.dumps(runs[f"{k:g}"]), flush=True)
     results["paced"] = runs
+
+    # 6. many vehicles in real time: in-process (the baseline) and the emulator's own process
+    results["many"] = many_vehicles(tmp)
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1, default=float) + "\n")
     text, heads = markdown(stream, ladder, ttf, facts, command_line("bench_gcs.py", argv()))
     wall_text, wall_heads = lockstep_markdown(wall)
     paced_text, paced_heads = paced_markdown(runs, ladder)
-    text += wall_text + paced_text
-    heads = wall_heads + paced_heads + heads
+    many_text, many_heads = many_markdown(results["many"])
+    text += wall_text + paced_text + many_text
+    heads = many_heads + wall_heads + paced_heads + heads
     print(text)
     if args.write:
         write_page("gcs", text, heads, command_line("bench_gcs.py", argv()), facts)

@@ -2,7 +2,8 @@
 
 ``benchmarks/bench_gcs.py`` measures and hands its raw numbers (the dicts it also writes with
 ``--json``) to :func:`markdown`, :func:`lockstep_markdown` and :func:`paced_markdown`; each
-returns its section and the rows it adds to the block of ``docs/performance.md``.
+returns its section and the rows it adds to the block of ``docs/performance.md``;
+:func:`many_markdown` the many-vehicle section.
 """
 
 from __future__ import annotations
@@ -239,4 +240,50 @@ def paced_markdown(
                 "never a failsafe",
             )
         )
+    return "\n".join(lines) + "\n", heads
+
+
+def many_markdown(many: dict[str, Any]) -> tuple[str, list[tuple[str, str, str]]]:
+    """Section 6: many vehicles in real time, the emulator in the ground station's process (the
+    baseline) or in its own."""
+    lines = [
+        "",
+        "## Many vehicles in real time (`--wall-clock`, speedup 1)",
+        "",
+        "`fcdapf-gcs --mission M --wall-clock [--emulator-process]`: the emulator on its own",
+        "clock, as real vehicles; the ground station must keep up. *In its own process*: the",
+        "emulator as a child process (`--emulator-process`), so the ground station's 100 link",
+        "threads and planner no longer share one interpreter lock with the physics and the",
+        "telemetry encoding. Setpoint intervals in vehicle time, all vehicles pooled from 0.5 s",
+        "after the planning start, and the worst vehicle's own p99 (target <= 75 ms, nominal",
+        "50 ms). Processor share: processor seconds / wall seconds of the process (1.0 = one",
+        "core). *Links lost*: vehicles whose link the ground station reported lost at least once.",
+        "`v_formation_100` asks only for the telemetry it reads (`rates.telemetry_hz`) and boots",
+        "the emulated vehicles at those rates (`emulator.streams: mission`).",
+        "",
+        "| run | p50 (ms) | p99 (ms) | max (ms) | worst vehicle p99 (ms) | vehicle/wall "
+        "| GCS CPU share | emulator CPU share | links lost | formed | load after |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for label, r in many.items():
+        iv = r.get("interval_vehicle_ms", {})
+        lines.append(
+            f"| {label} | {fmt(iv.get('p50'))} | {fmt(iv.get('p99'))} | {fmt(iv.get('max'))} "
+            f"| {fmt(r.get('worst_vehicle_p99_ms'))} | {fmt(r['speed_ratio'], 2)} "
+            f"| {fmt(r['gcs_cpu_share'], 2)} | {fmt(r['emulator_cpu_share'], 2)} "
+            f"| {r['links_lost']} / {r['vehicles']} | {formed(r)} | {fmt(r['load_after'])} |"
+        )
+    heads = []
+    for r in many.values():
+        if r["vehicles"] >= 100:
+            iv = r.get("interval_vehicle_ms", {})
+            heads.append(
+                (
+                    f"{r['vehicles']} vehicles in real time, emulator in its own process",
+                    f"setpoint p50 / p99 {fmt(iv.get('p50'))} / {fmt(iv.get('p99'))} ms, "
+                    f"vehicle/wall {fmt(r['speed_ratio'], 2)}, GCS CPU share "
+                    f"{fmt(r['gcs_cpu_share'], 2)}, links lost {r['links_lost']}",
+                    "p99 <= 75 ms, ratio >= 0.99, none lost",
+                )
+            )
     return "\n".join(lines) + "\n", heads

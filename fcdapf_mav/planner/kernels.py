@@ -321,3 +321,83 @@ def moving_window(
                 if d - radii_infl[j] < half_diagonal_m:
                     covered[i, k] = True
     return visible, sd, ends, covered
+
+
+@njit(cache=True)
+def wall_follow(
+    walling: np.ndarray,
+    cell: np.ndarray,
+    free: np.ndarray,
+    dir_free: np.ndarray,
+    goal_dir: np.ndarray,
+    offsets: np.ndarray,
+    mode: np.ndarray,
+    lost: np.ndarray,
+    dirs: np.ndarray,
+    hand: np.ndarray,
+    wall_cell: np.ndarray,
+    status: np.ndarray,
+    target: np.ndarray,
+    origin: np.ndarray,
+    cell_m: float,
+    codes: np.ndarray,
+) -> None:
+    """FCDAPF's wall-following step for the escaping vehicles ``walling (W,)``, in place (the
+    per-vehicle loop of ``FCDAPF.adjust_targets`` and ``FCDAPF._decide``, one vehicle at a time
+    in the same order, integer logic and the cell centre ``origin + (idx + 0.5) * cell_m`` as
+    ``GridMap.centre_of``).
+
+    ``cell (N, 2)`` each vehicle's cell, ``free (N, 9)`` / ``dir_free (N, 8)`` its free window
+    cells and directions, ``goal_dir (N,)`` the direction of its goal (0..7), ``offsets (9, 2)``
+    the window (``WINDOW_OFFSETS``); state updated: ``mode``, ``lost``, ``dirs``, ``wall_cell
+    (N, 2)``; output: ``status (N,)`` and ``target (N, 2)`` of the escaping vehicles. ``codes``
+    = (APPROACH, FOLLOW, CENTRE, LOCAL_MINIMUM, ESCAPING)."""
+    approach, follow, centre, local_min, escaping = codes[0], codes[1], codes[2], codes[3], codes[4]
+    for w in range(walling.shape[0]):
+        i = walling[w]
+        dn, de = wall_cell[i, 0] - cell[i, 0], wall_cell[i, 1] - cell[i, 1]
+        cheb = max(abs(dn), abs(de))
+        blocked_target = False
+        if cheb == 1:
+            for k in range(offsets.shape[0]):
+                if offsets[k, 0] == dn and offsets[k, 1] == de:
+                    blocked_target = not free[i, k]
+                    break
+        if wall_cell[i, 0] < 0 or cheb != 1 or blocked_target:
+            # FCDAPF._decide: the next window index of vehicle i
+            all_free = True
+            for k in range(8):
+                all_free = all_free and dir_free[i, k]
+            if mode[i] == follow and all_free:
+                lost[i] += 1
+                if lost[i] > 8:
+                    mode[i] = approach
+            else:
+                lost[i] = 0
+            k_next = centre
+            decided = False
+            g = goal_dir[i]
+            if mode[i] == approach:
+                if dir_free[i, g]:
+                    dirs[i] = g
+                    k_next = g
+                    decided = True
+                else:
+                    mode[i] = follow
+                    dirs[i] = (g + 2 * hand[i]) % 8
+            if not decided:
+                s, h = hand[i], dirs[i]
+                for m in (-2, -1, 0, 1, 2, 3, 4):
+                    k = (h + m * s) % 8
+                    if dir_free[i, k]:
+                        dirs[i] = k
+                        k_next = k
+                        break
+            wall_cell[i, 0] = cell[i, 0] + offsets[k_next, 0]
+            wall_cell[i, 1] = cell[i, 1] + offsets[k_next, 1]
+        if wall_cell[i, 0] == cell[i, 0] and wall_cell[i, 1] == cell[i, 1]:
+            status[i] = local_min
+        else:
+            status[i] = escaping
+        target[i, 0] = origin[0] + (float(wall_cell[i, 0]) + 0.5) * cell_m
+        target[i, 1] = origin[1] + (float(wall_cell[i, 1]) + 0.5) * cell_m

@@ -147,3 +147,88 @@ def test_moving_obstacle_interpolation_matches_np_interp_exactly():
         fp = RNG.uniform(-50, 50, n)
         for x in [*RNG.uniform(-1, xp[-1] + 1, 10), *xp]:
             assert _interp(float(x), xp.tolist(), fp.tolist()) == float(np.interp(x, xp, fp))
+
+
+def py_wall_follow(walling, cell, free, dir_free, goal_dir, offsets, st, origin, cell_m):
+    """FCDAPF's escape loop as it was written in Python (adjust_targets + _decide), on a dict
+    of state arrays: the reference of ``kernels.wall_follow``."""
+    approach, follow, centre, local_min, escaping = 1, 2, 8, 2, 3
+    mode, lost, dirs, hand = st["mode"], st["lost"], st["dirs"], st["hand"]
+    for i in walling:
+        wall_cell = st["wall_cell"][i]
+        cheb = np.abs(cell[i] - wall_cell).max()
+        off = wall_cell - cell[i]
+        k_off = np.flatnonzero(np.all(offsets == off, axis=1))
+        blocked_target = cheb == 1 and not free[i, int(k_off[0])]
+        if wall_cell[0] < 0 or cheb != 1 or blocked_target:
+            if mode[i] == follow and dir_free[i].all():
+                lost[i] += 1
+                if lost[i] > 8:
+                    mode[i] = approach
+            else:
+                lost[i] = 0
+            k = centre
+            if mode[i] == approach and dir_free[i, goal_dir[i]]:
+                dirs[i] = goal_dir[i]
+                k = int(goal_dir[i])
+            else:
+                if mode[i] == approach:
+                    mode[i] = follow
+                    dirs[i] = (goal_dir[i] + 2 * hand[i]) % 8
+                s, h = int(hand[i]), int(dirs[i])
+                for dk in (-2 * s, -s, 0, s, 2 * s, 3 * s, 4 * s):
+                    if dir_free[i, (h + dk) % 8]:
+                        dirs[i] = (h + dk) % 8
+                        k = (h + dk) % 8
+                        break
+            st["wall_cell"][i] = cell[i] + offsets[k]
+        same = np.all(st["wall_cell"][i] == cell[i])
+        st["status"][i] = local_min if same else escaping
+        st["target"][i] = origin + (st["wall_cell"][i].astype(np.float64) + 0.5) * cell_m
+
+
+def test_wall_follow_matches_the_python_escape_exactly():
+    from fcdapf_mav.planner.algorithms.fcdapf import _WALL_CODES
+    from fcdapf_mav.planner.algorithms.window import WINDOW_OFFSETS
+
+    assert _WALL_CODES.tolist() == [1, 2, 8, 2, 3]  # the reference's codes
+    n = 300
+    origin, cell_m = np.array([-3.25, 7.5]), 0.7
+    for _ in range(20):
+        cell = RNG.integers(0, 40, (n, 2)).astype(np.intp)
+        free = RNG.random((n, 9)) < 0.7
+        free[RNG.random(n) < 0.1, :8] = True  # some in the open: the "lost" counter runs
+        dir_free = free[:, :8].copy()
+        goal_dir = RNG.integers(0, 8, n).astype(np.int64)
+        wall_cell = cell + WINDOW_OFFSETS[RNG.integers(0, 9, n)]
+        wall_cell[RNG.random(n) < 0.2] = -1  # no wall yet
+        wall_cell[RNG.random(n) < 0.1] += 3  # a wall cell left behind
+        st = {
+            "mode": RNG.integers(1, 3, n).astype(np.int8),
+            "lost": RNG.integers(0, 10, n).astype(np.int64),
+            "dirs": RNG.integers(0, 8, n).astype(np.int64),
+            "hand": RNG.choice([-1, 1], n).astype(np.int64),
+            "wall_cell": wall_cell,
+            "status": np.zeros(n, dtype=np.int8),
+            "target": np.zeros((n, 2)),
+        }
+        ref = {k: v.copy() for k, v in st.items()}
+        walling = np.flatnonzero(RNG.random(n) < 0.6)
+        args = (walling, cell, free, dir_free, goal_dir, WINDOW_OFFSETS)
+        kernels.wall_follow(
+            *args,
+            st["mode"],
+            st["lost"],
+            st["dirs"],
+            st["hand"],
+            st["wall_cell"],
+            st["status"],
+            st["target"],
+            origin,
+            cell_m,
+            _WALL_CODES,
+        )
+        py_wall_follow(*args, ref, origin, cell_m)
+        for key in st:
+            np.testing.assert_array_equal(st[key], ref[key], err_msg=key)
+        assert (st["status"][walling] > 0).all()  # every escaping vehicle got a target

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from fcdapf_mav.planner import kernels
 from fcdapf_mav.planner.algorithms.base import GridPotentialPlanner
 from fcdapf_mav.planner.algorithms.contract import VehicleStatus
 from fcdapf_mav.planner.algorithms.registry import register
@@ -42,6 +43,10 @@ from fcdapf_mav.planner.geometry import bearing, norm
 DESCENT, APPROACH, FOLLOW = 0, 1, 2
 MOVING_INFLUENCE_M = 10.0
 """Within this distance of a moving obstacle's inflated disc, no progress is not a minimum (m)."""
+_WALL_CODES = np.array(
+    [APPROACH, FOLLOW, CENTRE, VehicleStatus.LOCAL_MINIMUM, VehicleStatus.ESCAPING], dtype=np.int64
+)
+"""The codes ``kernels.wall_follow`` uses (it calls nothing outside its file)."""
 
 
 @register
@@ -132,18 +137,27 @@ class FCDAPF(GridPotentialPlanner):
         grid = self.world.grid
         # A vehicle with no free cell around it keeps the pipeline's "nearest free cell" target.
         walling &= free.any(axis=1)
-        for i in np.flatnonzero(walling):
-            wall_cell = self._wall_cell[i]
-            cheb = np.abs(ctx.cell[i] - wall_cell).max()
-            blocked_target = cheb == 1 and not free[i, _offset_index(wall_cell - ctx.cell[i])]
-            if wall_cell[0] < 0 or cheb != 1 or blocked_target:
-                k = self._decide(i, dir_free[i], int(goal_dir[i]))
-                self._wall_cell[i] = ctx.cell[i] + WINDOW_OFFSETS[k]
-            if np.all(self._wall_cell[i] == ctx.cell[i]):
-                status[i] = VehicleStatus.LOCAL_MINIMUM
-            else:
-                status[i] = VehicleStatus.ESCAPING
-            target_ne_m[i] = grid.centre_of(self._wall_cell[i])
+        # one compiled call for every escaping vehicle: with a hundred vehicles dozens escape at
+        # once, and a loop over them in Python was the tick's one cost growing per vehicle in
+        # Python calls (a fifth of the tick at 100 vehicles, docs/performance-gcs.md)
+        kernels.wall_follow(
+            np.flatnonzero(walling),
+            np.ascontiguousarray(ctx.cell, dtype=np.intp),
+            np.ascontiguousarray(free),
+            dir_free,
+            goal_dir,
+            WINDOW_OFFSETS,
+            self.mode,
+            self._lost,
+            self._dir,
+            self._hand,
+            self._wall_cell,
+            status,
+            target_ne_m,
+            grid.origin,
+            float(grid.cell_m),
+            _WALL_CODES,
+        )
         return target_ne_m, status
 
     def _near_moving(self, ctx: TickContext) -> np.ndarray:
@@ -155,33 +169,3 @@ class FCDAPF(GridPotentialPlanner):
         d = norm(ctx.pos[:, None, :] - ctx.moving_ne_m[None])
         close = d - self.moving_radii_infl_m < MOVING_INFLUENCE_M
         return (close & moving[None, :] & ctx.moving_visible).any(axis=1)
-
-    def _decide(self, i: int, dir_free: np.ndarray, goal_dir: int) -> int:
-        """Next window index (0..7, or CENTRE to hold) of escaping vehicle ``i``."""
-        if self.mode[i] == FOLLOW and dir_free.all():
-            # No wall in sight: keep turning to the hand side to find it again (past a corner);
-            # after a full circle without one (the wall was a moving thing) head for the goal.
-            self._lost[i] += 1
-            if self._lost[i] > 8:
-                self.mode[i] = APPROACH
-        else:
-            self._lost[i] = 0
-        if self.mode[i] == APPROACH:
-            if dir_free[goal_dir]:
-                self._dir[i] = goal_dir
-                return goal_dir
-            self.mode[i] = FOLLOW
-            self._dir[i] = (goal_dir + 2 * self._hand[i]) % 8
-        s = int(self._hand[i])
-        h = int(self._dir[i])
-        for dk in (-2 * s, -s, 0, s, 2 * s, 3 * s, 4 * s):
-            k = (h + dk) % 8
-            if dir_free[k]:
-                self._dir[i] = k
-                return k
-        return CENTRE
-
-
-def _offset_index(offset: np.ndarray) -> int:
-    """Window index of a (d_north, d_east) offset in {-1, 0, 1}^2."""
-    return int(np.flatnonzero(np.all(WINDOW_OFFSETS == offset, axis=1))[0])
