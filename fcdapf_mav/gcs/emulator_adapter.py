@@ -31,9 +31,11 @@ the new setpoint before advancing again.
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import socket
 import threading
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -282,6 +284,26 @@ def traffic_specs(mission: Mission) -> tuple[TrafficSpec, ...]:
     )
 
 
+@contextlib.contextmanager
+def held_udp_ports(n: int, host: str = "127.0.0.1") -> Iterator[tuple[int, ...]]:
+    """``n`` loopback UDP ports held (bound) until the block ends, then free for the links.
+
+    The emulator binds its own sending ports with port 0; were the ground station's ports
+    released before that, the operating system could hand one of them to the emulator (about
+    one run in three at 100 vehicles: 100 picks among some 28,000 ephemeral ports), and the
+    link meant to listen there would find it in use."""
+    socks: list[socket.socket] = []
+    try:
+        for _ in range(n):
+            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            socks.append(sock)
+            sock.bind((host, 0))
+        yield tuple(sock.getsockname()[1] for sock in socks)
+    finally:
+        for sock in socks:
+            sock.close()
+
+
 def emulator_config(mission: Mission, speedup: float, **options: Any) -> EmulatorConfig:
     """The ``EmulatorConfig`` that flies ``mission`` (opens nothing)."""
     from fcdapf_mav.emulator.config import EmulatorConfig
@@ -331,7 +353,8 @@ def emulator_fields(mission: Mission, speedup: float, **options: Any) -> dict[st
         kwargs["signing_key"] = keys.pop()
     if mission.emulator_autopilot == "px4":
         # PX4 SITL's offboard link: the vehicle sends to a UDP port the ground station binds
-        kwargs.update(remote_ports=tuple(free_udp_ports(n)), local_port_base=0)
+        ports = options.get("remote_ports") or tuple(free_udp_ports(n))
+        kwargs.update(remote_ports=tuple(ports), local_port_base=0)
     else:
         # ArduPilot SITL's SERIAL0: a TCP server per instance, on a port the OS picks
         kwargs.update(base_port=0, udp_out_base=None)
@@ -352,9 +375,12 @@ def start(
 
     if lockstep:
         options = {**options, "clock": "manual"}
-    cfg = emulator_config(mission, speedup, **options)
-    emu = Emulator(cfg)
-    emu.start()
+    with held_udp_ports(ports_to_hold(mission, options)) as ports:
+        if ports:
+            options = {**options, "remote_ports": ports}
+        cfg = emulator_config(mission, speedup, **options)
+        emu = Emulator(cfg)
+        emu.start()
     pacer = None
     if lockstep and paced:
         pacer = Pacer(emu, speedup)
@@ -375,6 +401,14 @@ def start(
         home=mission.home or cfg.home,
         pacer=pacer,
     )
+
+
+def ports_to_hold(mission: Mission, options: dict[str, Any]) -> int:
+    """How many ground-station ports to hold while the emulator binds its own: one per PX4
+    vehicle, unless the caller chose them."""
+    if mission.emulator_autopilot != "px4" or "remote_ports" in options:
+        return 0
+    return mission.scenario.n
 
 
 def mavsdk_connection(handle: EmulatorHandle, i: int) -> str:

@@ -18,7 +18,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
-import os
 import selectors
 import subprocess
 import sys
@@ -26,7 +25,12 @@ import time
 from dataclasses import dataclass
 from typing import IO, TYPE_CHECKING, Any
 
-from fcdapf_mav.gcs.emulator_adapter import EmulatorUnavailable, emulator_fields
+from fcdapf_mav.gcs.emulator_adapter import (
+    EmulatorUnavailable,
+    emulator_fields,
+    held_udp_ports,
+    ports_to_hold,
+)
 from fcdapf_mav.geo import GeoPoint
 
 if TYPE_CHECKING:
@@ -143,26 +147,28 @@ def start(mission: Mission, speedup: float, **options: Any) -> EmulatorProcess:
     Raises:
         EmulatorUnavailable: the config is refused, or the child does not come up.
     """
-    fields = _jsonable(emulator_fields(mission, speedup, **options))
-    fields["clock"] = "wall"
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "fcdapf_mav.emulator.child"],
-        stdin=subprocess.PIPE,
-        stdout=subprocess.PIPE,
-        text=True,
-        env=env,
-    )
-    handle = EmulatorProcess(proc, [], [], mission.home or GeoPoint(*fields["home"]))
     t0 = time.monotonic()
-    try:
-        assert proc.stdin is not None and proc.stdout is not None
-        proc.stdin.write(json.dumps(fields) + "\n")
-        proc.stdin.flush()
-        ready = _read_line(proc.stdout, START_WALL_S, "ready line")
-    except BaseException:
-        handle.stop()
-        raise
+    # the ground station's ports held until the child has bound its own (held_udp_ports)
+    with held_udp_ports(ports_to_hold(mission, options)) as ports:
+        if ports:
+            options = {**options, "remote_ports": ports}
+        fields = _jsonable(emulator_fields(mission, speedup, **options))
+        fields["clock"] = "wall"
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "fcdapf_mav.emulator.child"],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        handle = EmulatorProcess(proc, [], [], mission.home or GeoPoint(*fields["home"]))
+        try:
+            assert proc.stdin is not None and proc.stdout is not None
+            proc.stdin.write(json.dumps(fields) + "\n")
+            proc.stdin.flush()
+            ready = _read_line(proc.stdout, START_WALL_S, "ready line")
+        except BaseException:
+            handle.stop()
+            raise
     handle.connections = [str(c) for c in ready["connections"]]
     handle.sysids = [i + 1 for i in range(len(handle.connections))]
     logger.info(
