@@ -6,9 +6,9 @@ bounded here, once; the file models (``planner/scenario_file.py``, ``gcs/mission
 these numbers as ``max_length`` / ``le`` constraints, so a file beyond one is rejected with an error
 that names the key, the value and the limit, before any array is built or any socket opened.
 
-The limits leave room for what the project plans to fly: a 100-vehicle mission, random scenarios
-with up to 10 followers per side (21 vehicles), maps of a few kilometres at 1 m per cell. They stop
-files that would need gigabytes: the planner keeps a few float64 arrays of the map's size (32 MB
+The limits leave room for what the project flies: ``missions/v_formation_100.yaml`` (100 vehicles,
+50 + 49 followers per side), random scenarios with up to 10 followers per side (21 vehicles), maps of
+a few kilometres at 1 m per cell. They stop files that would need gigabytes: the planner keeps a few float64 arrays of the map's size (32 MB
 each at the largest map), and per vehicle a few more for the geodesic variant.
 """
 
@@ -34,7 +34,8 @@ MAX_MAP_CELLS = 2000
 """Largest map side (cells, each of ``map.size_cells``): at most 4 million cells."""
 
 MAX_VEHICLES = 1000
-"""Most vehicles in a scenario or a mission (one link, one thread and a few arrays each)."""
+"""Most vehicles in a scenario or a mission (one link, one thread and a few arrays each): ten
+times the 100 of ``missions/v_formation_100.yaml``, still a few megabytes of planner state."""
 
 MAX_STATIC_OBSTACLES = 1000
 """Most static obstacles (each is rasterised over its bounding box and enters every
