@@ -39,10 +39,6 @@ FLEET_GRACE_WALL_S = 1.0
 SOURCE_GRACE_WALL_S = 2.0
 """Wall seconds the in-process emulator's time may stand still (outside lockstep holds) before
 it runs on by itself (its thread is dead, or the machine is starved)."""
-FLEET_READ_QUANTUM_S = 0.001
-"""Vehicle seconds within which the fleet's time is read once for every caller: each read visits
-every vehicle clock, and a hundred link threads read it a few thousand times a second (an
-O(N^2) cost that took a tenth of a core at 100 vehicles); 1 ms is far below any period."""
 BACKSTOP_RATE = 1.0
 """Vehicle seconds per wall second of a stalled clock: real time, the slowest a vehicle lives
 (a vehicle sped up K times runs K times faster than this)."""
@@ -173,8 +169,13 @@ class VehicleClock:
     :meth:`now_s` is the fleet's time; :meth:`sample_time_s` this vehicle's own.
     """
 
-    def __init__(self, fleet: FleetClock, speedup: float = 1.0) -> None:
+    def __init__(
+        self, fleet: FleetClock, speedup: float = 1.0, reboot_jump_s: float = REBOOT_JUMP_S
+    ) -> None:
         self.speedup = float(speedup)
+        self.reboot_jump_s = reboot_jump_s
+        """``time_boot_ms`` going back by more than this is a reboot (inf: never, for one
+        clock fed by many links, whose samples arrive out of order)."""
         self._fleet = fleet
         self._lock = threading.Lock()
         self._offset_s: float | None = None
@@ -199,7 +200,7 @@ class VehicleClock:
                 self._offset_s = start - boot_s
                 self._last_vt = start
             vt = self._offset_s + boot_s
-            if vt < self._last_vt - REBOOT_JUMP_S:  # rebooted: keep the run's axis going
+            if vt < self._last_vt - self.reboot_jump_s:  # rebooted: keep the run's axis going
                 self.reboots += 1
                 self._offset_s = self._last_vt - boot_s
                 vt = self._last_vt
@@ -239,23 +240,17 @@ class FleetClock:
         self._vehicles: list[VehicleClock] = []
         self._lock = threading.Lock()
         self._stall = _Stall(FLEET_GRACE_WALL_S)
-        self._last_read: tuple[float, float] = (-1.0, 0.0)
-        """(wall, value) of the latest full read (see :data:`FLEET_READ_QUANTUM_S`)."""
 
-    def vehicle_clock(self) -> VehicleClock:
-        """A new vehicle clock on this run's axis."""
-        vc = VehicleClock(self, self.speedup)
+    def vehicle_clock(self, reboot_jump_s: float = REBOOT_JUMP_S) -> VehicleClock:
+        """A new vehicle clock on this run's axis (``reboot_jump_s``: see
+        :class:`VehicleClock`)."""
+        vc = VehicleClock(self, self.speedup, reboot_jump_s)
         with self._lock:
             self._vehicles.append(vc)
         return vc
 
     def now_s(self) -> float:
         wall = time.monotonic()
-        read_wall, value = self._last_read
-        if 0.0 <= wall - read_wall < FLEET_READ_QUANTUM_S / max(self.speedup, 1.0):
-            # every vehicle clock only runs forward: the value read a moment ago is behind the
-            # true one by at most the quantum, and the clock stays monotonic
-            return value
         samples = [t for v in list(self._vehicles) if (t := v.sample_time_s(wall)) is not None]
         if samples:
             self.speedup = max(v.speedup for v in self._vehicles if v.heard)
@@ -263,9 +258,7 @@ class FleetClock:
         else:
             t = (wall - self._wall0) * self.speedup
         with self._lock:
-            value = self._stall.advance(t, wall)
-            self._last_read = (wall, value)
-            return value
+            return self._stall.advance(t, wall)
 
     def observe(self, time_boot_ms: int) -> None:
         """Samples go to the vehicle clocks."""

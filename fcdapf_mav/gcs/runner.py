@@ -268,7 +268,13 @@ class Runner:
             conns = list(zip(self.emulator.connections, self.emulator.sysids, strict=True))
             fleet = FleetClock(self.speedup)
             self.clock = fleet
-            clocks = [fleet.vehicle_clock() for _ in conns]
+            # one emulator, one clock: every link feeds the same vehicle clock. One clock per
+            # link would anchor each to the fleet's time when first heard, and a link thread
+            # starved while 100 connect hears its first sample late: each such delay put the
+            # run's time further ahead (2.3x real time measured at 100 vehicles on a loaded
+            # machine). Samples from many links arrive out of order: none is a reboot.
+            shared = fleet.vehicle_clock(reboot_jump_s=math.inf)
+            clocks = [shared] * len(conns)
         elif m.uses_emulator:
             self.emulator = emulator_adapter.start(
                 m,

@@ -3,6 +3,8 @@ vehicle that still talks. Wall times are given explicitly, so these run in no ti
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from fcdapf_mav.gcs import clock as ck
@@ -86,3 +88,22 @@ def test_waits_end_on_vehicle_time_or_the_wall_backstop():
 
     assert not wait_until(Frozen(), lambda: False, 1e9, wall_backstop_s=0.05)
     assert ck.backstop_wall_s(ScaledClock(10.0), 30.0) >= 30.0  # even a real-time clock ends it
+
+
+def test_one_clock_fed_by_many_links_takes_a_late_sample_as_late_not_as_a_reboot():
+    """``--emulator-process``: every link feeds the emulator's one clock; a starved link's
+    backlog arrives seconds behind the others' samples."""
+    import time
+
+    w = time.monotonic()
+    for jump, reboots in ((ck.REBOOT_JUMP_S, 1), (math.inf, 0)):
+        fleet = FleetClock()
+        clock = fleet.vehicle_clock(reboot_jump_s=jump)
+        clock.observe(20_000, wall=w)
+        ahead = clock.sample_time_s(w)
+        clock.observe(12_000, wall=w)  # 8 s behind: a reboot for one vehicle's own clock
+        assert clock.reboots == reboots
+        if reboots == 0:
+            assert clock.sample_time_s(w) == ahead  # the run's time keeps the freshest sample
+            clock.observe(20_100, wall=w)
+            assert clock.sample_time_s(w) == pytest.approx(ahead + 0.1)
