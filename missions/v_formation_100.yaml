@@ -2,13 +2,16 @@
 # generator's n // 2 left and (n - 1) // 2 right) on a map with three static obstacles. The
 # vehicles start in a 10 x 10 grid 6 m apart south of the obstacles and fly up to 160 m to their
 # slots, the slots assigned by minimum total distance (Hungarian). Flown against the built-in
-# emulator (no `connection` lines; system ids 1..100 in file order):
+# emulator (no `connection` lines; system ids 1..100 in file order), in real time with the
+# emulator in a process of its own on its own clock, as 100 real vehicles would fly:
 #
-#   fcdapf-gcs --mission missions/v_formation_100.yaml            # lockstep, at most real time
+#   fcdapf-gcs --mission missions/v_formation_100.yaml --emulator-process
+#
+# or in lockstep in the ground station's process (deterministic, as fast as one process goes):
+#
 #   fcdapf-gcs --mission missions/v_formation_100.yaml --speedup max
 #
-# Real time against a free-running emulator in a process of its own (what 100 real vehicles
-# would do to the ground station): docs/ground-station.md, "100 vehicles".
+# Why, and what it costs: docs/ground-station.md, "100 vehicles"; docs/performance-gcs.md.
 #
 # Format: docs/mission-format.md. `scenario` is the planner's scenario format, verbatim
 # (fcdapf_mav/planner/scenario.py): the offline simulator flies the very same mapping.
