@@ -114,7 +114,7 @@ def test_every_shipped_file_is_valid(path: Path, capsys) -> None:
 
 def test_the_shipped_files_are_missions_and_scenarios() -> None:
     kinds = sorted(_is_mission(p) for p in SHIPPED)
-    assert kinds.count(True) == 6 and kinds.count(False) == 4, [p.name for p in SHIPPED]
+    assert kinds.count(True) == 7 and kinds.count(False) == 4, [p.name for p in SHIPPED]
 
 
 _BOUNDS = ("minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum")
