@@ -152,7 +152,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.wall_clock = True  # its own process, its own clock: no lockstep across processes
     if args.lockstep and args.wall_clock:
         print(
-            "fcdapf-gcs: --lockstep excludes --wall-clock and --emulator-process",
+            "fcdapf-gcs: --lockstep and --wall-clock (or --emulator-process, which runs on "
+            "its own clock) exclude each other",
             file=sys.stderr,
         )
         return EXIT_INVALID

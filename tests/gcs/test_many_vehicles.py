@@ -126,3 +126,11 @@ def test_the_emulator_process_needs_its_own_clock(tmp_path: Path) -> None:
     mission = load(many_doc(3), tmp_path)
     with pytest.raises(GcsError, match="no lockstep"):
         Runner(mission, lockstep=True, emulator_process=True)
+
+
+def test_the_command_refuses_the_emulator_process_with_lockstep(capsys) -> None:
+    from fcdapf_mav.gcs.cli import EXIT_INVALID, main
+
+    mission = str(MISSIONS / "v_formation_100.yaml")
+    assert main(["--mission", mission, "--emulator-process", "--lockstep"]) == EXIT_INVALID
+    assert "exclude each other" in capsys.readouterr().err
