@@ -169,7 +169,8 @@ class Runner:
         the interpreter is tuned for the flight (:mod:`.interpreter`: thread switch interval
         under a speedup, no full garbage collection walking the whole heap) and restored after.
         """
-        with contextlib.nullcontext() if self.driven else tuned_for_flight(self.speedup):
+        n = len(self.mission.vehicles)
+        with contextlib.nullcontext() if self.driven else tuned_for_flight(self.speedup, n):
             return self._run()
 
     def _run(self) -> RunResult:
