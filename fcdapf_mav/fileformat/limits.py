@@ -6,10 +6,11 @@ bounded here, once; the file models (``planner/scenario_file.py``, ``gcs/mission
 these numbers as ``max_length`` / ``le`` constraints, so a file beyond one is rejected with an error
 that names the key, the value and the limit, before any array is built or any socket opened.
 
-The limits leave room for what the project flies: ``missions/v_formation_100.yaml`` (100 vehicles,
-50 + 49 followers per side), random scenarios with up to 10 followers per side (21 vehicles), maps of
-a few kilometres at 1 m per cell. They stop files that would need gigabytes: the planner keeps a few float64 arrays of the map's size (32 MB
-each at the largest map), and per vehicle a few more for the geodesic variant.
+The limits leave room for what the project flies: ``missions/v_formation_100.yaml`` (100
+vehicles, 50 + 49 followers per side), random scenarios with up to 10 followers per side (21
+vehicles), maps of a few kilometres at 1 m per cell. They stop files that would need gigabytes:
+the planner keeps a few float64 arrays of the map's size (32 MB each at the largest map), and per
+vehicle a few more for the geodesic variant.
 """
 
 from __future__ import annotations
