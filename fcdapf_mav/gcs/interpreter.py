@@ -5,11 +5,8 @@ Two things of CPython stop every thread of the ground station at once, and under
 (``COM_OF_LOSS_T``, 1 s) counts:
 
 * **the thread switch interval**: a busy thread keeps the GIL up to 5 ms before a link thread
-  waiting to send a setpoint gets it. Shortened by ``K`` for the flight, and by the number of
-  links over :data:`LINKS_PER_SWITCH` (never below :data:`MIN_SWITCH_INTERVAL_S`): the runner
-  hands each vehicle its setpoint with a ``sendto``, which gives the GIL away, and with a
-  hundred link threads wanting it each hand-over can cost it a whole interval: at 100 vehicles
-  on 5 ms it planned 246 of 400 ticks (12 Hz), the setpoint interval p99 85 ms;
+  waiting to send a setpoint gets it. Shortened by ``K`` for the flight (never below
+  :data:`MIN_SWITCH_INTERVAL_S`);
 * **full garbage collections**: a collection of the oldest generation walks every object the
   process holds (numba, matplotlib, scikit-fuzzy, and in a test process everything pytest has
   loaded): 100-500 ms measured in the test suite's process, enough to lose OFFBOARD at 5x.
@@ -28,9 +25,6 @@ from contextlib import contextmanager
 
 MIN_SWITCH_INTERVAL_S = 0.0002
 """Shortest thread switch interval set under a speedup (s)."""
-LINKS_PER_SWITCH = 10.0
-"""Links a default switch interval serves: ``n`` links shorten it ``n / LINKS_PER_SWITCH`` times
-(100 vehicles: 0.5 ms; the 3-vehicle missions keep theirs)."""
 
 _lock = threading.Lock()
 _flights = 0
@@ -38,10 +32,9 @@ _switch_before = 0.0
 
 
 @contextmanager
-def tuned_for_flight(speedup: float, n_links: int = 1) -> Iterator[None]:
-    """Within the block: the switch interval shortened by ``speedup`` or by ``n_links /
-    LINKS_PER_SWITCH``, whichever is more (when > 1), and the heap alive at its start frozen out
-    of the garbage collector; both restored at its end."""
+def tuned_for_flight(speedup: float) -> Iterator[None]:
+    """Within the block: the switch interval shortened by ``speedup`` (when > 1) and the heap
+    alive at its start frozen out of the garbage collector; both restored at its end."""
     global _flights, _switch_before
     with _lock:
         if _flights == 0:
@@ -49,10 +42,9 @@ def tuned_for_flight(speedup: float, n_links: int = 1) -> Iterator[None]:
             gc.collect()
             gc.freeze()
         _flights += 1
-        factor = max(speedup, n_links / LINKS_PER_SWITCH)
-        if factor > 1.0:
+        if speedup > 1.0:
             sys.setswitchinterval(
-                min(sys.getswitchinterval(), max(MIN_SWITCH_INTERVAL_S, _switch_before / factor))
+                min(sys.getswitchinterval(), max(MIN_SWITCH_INTERVAL_S, _switch_before / speedup))
             )
     try:
         yield
@@ -64,4 +56,4 @@ def tuned_for_flight(speedup: float, n_links: int = 1) -> Iterator[None]:
                 gc.unfreeze()
 
 
-__all__ = ["LINKS_PER_SWITCH", "MIN_SWITCH_INTERVAL_S", "tuned_for_flight"]
+__all__ = ["MIN_SWITCH_INTERVAL_S", "tuned_for_flight"]

@@ -169,8 +169,7 @@ class Runner:
         the interpreter is tuned for the flight (:mod:`.interpreter`: thread switch interval
         under a speedup, no full garbage collection walking the whole heap) and restored after.
         """
-        n = len(self.mission.vehicles)
-        with contextlib.nullcontext() if self.driven else tuned_for_flight(self.speedup, n):
+        with contextlib.nullcontext() if self.driven else tuned_for_flight(self.speedup):
             return self._run()
 
     def _run(self) -> RunResult:
