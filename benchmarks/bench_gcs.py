@@ -154,6 +154,9 @@ def fly(
     }
     if res.planning_vehicle_s is not None:
         out.update(_intervals(res))
+        t_a, t_b = res.planning_vehicle_s
+        # planning ticks per vehicle second: the runner skips the ticks it is too late for
+        out["plan_hz"] = res.plan_ticks / (t_b - t_a) if t_b > t_a else None
     return out
 
 

@@ -258,19 +258,21 @@ def many_markdown(many: dict[str, Any]) -> tuple[str, list[tuple[str, str, str]]
         "after the planning start, and the worst vehicle's own p99 (target <= 75 ms, nominal",
         "50 ms). Processor share: processor seconds / wall seconds of the process (1.0 = one",
         "core). *Links lost*: vehicles whose link the ground station reported lost at least once.",
+        "*Plan rate*: planning ticks per vehicle second (the mission asks 20 Hz; a runner late",
+        "for a tick skips it, the links re-send the latest setpoint meanwhile).",
         "`v_formation_100` asks only for the telemetry it reads (`rates.telemetry_hz`) and boots",
         "the emulated vehicles at those rates (`emulator.streams: mission`).",
         "",
         "| run | p50 (ms) | p99 (ms) | max (ms) | worst vehicle p99 (ms) | vehicle/wall "
-        "| GCS CPU share | emulator CPU share | links lost | formed | load after |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| plan rate (Hz) | GCS CPU share | emulator CPU share | links lost | formed | load after |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for label, r in many.items():
         iv = r.get("interval_vehicle_ms", {})
         lines.append(
             f"| {label} | {fmt(iv.get('p50'))} | {fmt(iv.get('p99'))} | {fmt(iv.get('max'))} "
             f"| {fmt(r.get('worst_vehicle_p99_ms'))} | {fmt(r['speed_ratio'], 2)} "
-            f"| {fmt(r['gcs_cpu_share'], 2)} | {fmt(r['emulator_cpu_share'], 2)} "
+            f"| {fmt(r.get('plan_hz'))} | {fmt(r['gcs_cpu_share'], 2)} | {fmt(r['emulator_cpu_share'], 2)} "
             f"| {r['links_lost']} / {r['vehicles']} | {formed(r)} | {fmt(r['load_after'])} |"
         )
     heads = []
