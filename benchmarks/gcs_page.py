@@ -264,7 +264,8 @@ def many_markdown(many: dict[str, Any]) -> tuple[str, list[tuple[str, str, str]]
         "the emulated vehicles at those rates (`emulator.streams: mission`).",
         "",
         "| run | p50 (ms) | p99 (ms) | max (ms) | worst vehicle p99 (ms) | vehicle/wall "
-        "| plan rate (Hz) | GCS CPU share | emulator CPU share | links lost | formed | load after |",
+        "| plan rate (Hz) | GCS CPU share | emulator CPU share | links lost | formed "
+        "| load after |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for label, r in many.items():
@@ -272,7 +273,8 @@ def many_markdown(many: dict[str, Any]) -> tuple[str, list[tuple[str, str, str]]
         lines.append(
             f"| {label} | {fmt(iv.get('p50'))} | {fmt(iv.get('p99'))} | {fmt(iv.get('max'))} "
             f"| {fmt(r.get('worst_vehicle_p99_ms'))} | {fmt(r['speed_ratio'], 2)} "
-            f"| {fmt(r.get('plan_hz'))} | {fmt(r['gcs_cpu_share'], 2)} | {fmt(r['emulator_cpu_share'], 2)} "
+            f"| {fmt(r.get('plan_hz'))} | {fmt(r['gcs_cpu_share'], 2)} "
+            f"| {fmt(r['emulator_cpu_share'], 2)} "
             f"| {r['links_lost']} / {r['vehicles']} | {formed(r)} | {fmt(r['load_after'])} |"
         )
     heads = []
