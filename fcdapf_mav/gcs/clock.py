@@ -169,8 +169,13 @@ class VehicleClock:
     :meth:`now_s` is the fleet's time; :meth:`sample_time_s` this vehicle's own.
     """
 
-    def __init__(self, fleet: FleetClock, speedup: float = 1.0) -> None:
+    def __init__(
+        self, fleet: FleetClock, speedup: float = 1.0, reboot_jump_s: float = REBOOT_JUMP_S
+    ) -> None:
         self.speedup = float(speedup)
+        self.reboot_jump_s = reboot_jump_s
+        """``time_boot_ms`` going back by more than this is a reboot (inf: never, for one
+        clock fed by many links, whose samples arrive out of order)."""
         self._fleet = fleet
         self._lock = threading.Lock()
         self._offset_s: float | None = None
@@ -195,7 +200,7 @@ class VehicleClock:
                 self._offset_s = start - boot_s
                 self._last_vt = start
             vt = self._offset_s + boot_s
-            if vt < self._last_vt - REBOOT_JUMP_S:  # rebooted: keep the run's axis going
+            if vt < self._last_vt - self.reboot_jump_s:  # rebooted: keep the run's axis going
                 self.reboots += 1
                 self._offset_s = self._last_vt - boot_s
                 vt = self._last_vt
@@ -236,9 +241,10 @@ class FleetClock:
         self._lock = threading.Lock()
         self._stall = _Stall(FLEET_GRACE_WALL_S)
 
-    def vehicle_clock(self) -> VehicleClock:
-        """A new vehicle clock on this run's axis."""
-        vc = VehicleClock(self, self.speedup)
+    def vehicle_clock(self, reboot_jump_s: float = REBOOT_JUMP_S) -> VehicleClock:
+        """A new vehicle clock on this run's axis (``reboot_jump_s``: see
+        :class:`VehicleClock`)."""
+        vc = VehicleClock(self, self.speedup, reboot_jump_s)
         with self._lock:
             self._vehicles.append(vc)
         return vc

@@ -43,11 +43,12 @@ from typing import Any
 import numpy as np
 
 from fcdapf_mav.formation_detector import FormationCriterion, FormationDetector, FormationStatus
-from fcdapf_mav.gcs import emulator_adapter, scenario_adapter
+from fcdapf_mav.gcs import emulator_adapter, emulator_process, scenario_adapter
 from fcdapf_mav.gcs.alignment import align_to_map
 from fcdapf_mav.gcs.arming import arm_when_ready
 from fcdapf_mav.gcs.clock import Clock, FleetClock, ScaledClock, wait_until
 from fcdapf_mav.gcs.emulator_adapter import EmulatorHandle
+from fcdapf_mav.gcs.emulator_process import EmulatorProcess
 from fcdapf_mav.gcs.errors import FormationTimeout, GcsError, MissionAborted
 from fcdapf_mav.gcs.failsafe import make_all_safe, make_safe
 from fcdapf_mav.gcs.fanout import for_each_vehicle
@@ -85,9 +86,19 @@ class Runner:
         paced_lockstep: bool = False,
         pace: bool = False,
         export: bool = True,
+        emulator_process: bool = False,
     ) -> None:
         if lockstep and not mission.uses_emulator:
             raise GcsError("lockstep needs the built-in emulator (no vehicle connections)")
+        if emulator_process and (
+            lockstep
+            or not mission.uses_emulator
+            or any(v.link != "pymavlink" for v in mission.vehicles)
+        ):
+            raise GcsError(
+                "the emulator in a process of its own runs on its own clock: it needs the "
+                "built-in emulator (no vehicle connections), pymavlink links and no lockstep"
+            )
         self.mission = mission
         self.speedup = speedup
         self.lockstep = lockstep
@@ -97,6 +108,9 @@ class Runner:
         lockstep driver can wait for) and ``paced_lockstep=True`` (a benchmark's baseline) fly
         this way; pymavlink links otherwise run on the event-driven :class:`Lockstep` driver."""
         self.pace = pace
+        self.emulator_process = emulator_process
+        """The built-in emulator in a child process on its own wall clock
+        (:mod:`.emulator_process`); the links read its time as external vehicles' time."""
         """Event-driven lockstep: vehicle time never ahead of ``speedup`` x wall time (what
         ``fcdapf-gcs --speedup K`` flies); False: as fast as the work (``--speedup max``)."""
         self.export_outputs = export
@@ -110,7 +124,7 @@ class Runner:
         self.record_setpoint_times = record_setpoint_times
         self.links: list[VehicleLink] = []
         self.clock: Clock = ScaledClock(speedup)
-        self.emulator: EmulatorHandle | None = None
+        self.emulator: EmulatorHandle | EmulatorProcess | None = None
         self.tlog: TlogWriter | None = None
         self._interrupt = threading.Event()
         self.phase = "init"
@@ -224,6 +238,8 @@ class Runner:
         asked: float | str = self.speedup
         if not self.mission.uses_emulator:
             clock, asked = "the vehicles' own (time_boot_ms)", "n/a"
+        elif self.emulator_process:
+            clock = "wall: the emulator runs on its own, in a process of its own"
         elif not self.lockstep:
             clock = "wall: the emulator runs on its own"
         elif self.driver is None:
@@ -251,7 +267,20 @@ class Runner:
         self.phase = "connect"
         assert self.run_dir is not None
         conns: list[tuple[str, int | None]]
-        if m.uses_emulator:
+        clocks: list[Clock]
+        if self.emulator_process:
+            self.emulator = emulator_process.start(m, self.speedup, **self.emulator_options)
+            conns = list(zip(self.emulator.connections, self.emulator.sysids, strict=True))
+            fleet = FleetClock(self.speedup)
+            self.clock = fleet
+            # one emulator, one clock: every link feeds the same vehicle clock. One clock per
+            # link would anchor each to the fleet's time when first heard, and a link thread
+            # starved while 100 connect hears its first sample late: each such delay put the
+            # run's time further ahead (2.3x real time measured at 100 vehicles on a loaded
+            # machine). Samples from many links arrive out of order: none is a reboot.
+            shared = fleet.vehicle_clock(reboot_jump_s=math.inf)
+            clocks = [shared] * len(conns)
+        elif m.uses_emulator:
             self.emulator = emulator_adapter.start(
                 m,
                 self.speedup,
@@ -267,7 +296,7 @@ class Runner:
                 )
                 self.driver.bind(self.driver.enter("runner"))
                 self.clock = self.driver
-            clocks: list[Clock] = [self.clock] * len(conns)
+            clocks = [self.clock] * len(conns)
         else:
             conns = [(v.connection.pymavlink, v.sysid) for v in m.vehicles]  # type: ignore[union-attr]
             fleet = FleetClock(self.speedup)
