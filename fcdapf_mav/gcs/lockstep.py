@@ -234,6 +234,12 @@ class Lockstep:
         if not any(q.busy and not q.detached for q in self._parties):
             self._cv.notify_all()
 
+    def _pass_done(self) -> None:
+        """The emulator ended a scheduler pass (it read, answered and flushed): bytes may have
+        settled. Only worth a look when no party is busy (one going idle looks anyway)."""
+        with self._cv:
+            self._idle_notify()
+
     def poke(self) -> None:
         """Something outside the parties changed (an interrupt): look again."""
         with self._cv:
@@ -309,7 +315,7 @@ class Lockstep:
         self._links = list(links)
         if self.pace is not None:
             self.pace.restart(self.now_s())
-        self.world.on_pass(self.poke)
+        self.world.on_pass(self._pass_done)
         self._thread = threading.Thread(target=self._loop, name="lockstep", daemon=True)
         self._thread.start()
 
