@@ -300,9 +300,9 @@ def _disagreement(runs: Runs, m: int, o: int, sim: dict[str, Any]) -> str | None
         else ""
     )
     return (
-        f"collision on {side} only (vehicle {int(runs['vehicle_collisions'][k])}, obstacle "
-        f"{int(runs['obstacle_collisions'][k])}; closest {_fmt(clear)} m to an obstacle, "
-        f"{_fmt(sep)} m between vehicles){told}"
+        f"collision on {side} only ({int(runs['vehicle_collisions'][k])} between vehicles, "
+        f"{int(runs['obstacle_collisions'][k])} with obstacles; closest {_fmt(clear)} m to an "
+        f"obstacle, {_fmt(sep)} m between vehicles){told}"
     )
 
 
