@@ -24,6 +24,7 @@ import time
 from pathlib import Path
 
 from pages import (
+    add_baseline_arguments,
     argv,
     command_line,
     machine_facts,
@@ -192,12 +193,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="4 s per case instead of 10 s")
     ap.add_argument("--write", action="store_true", help="write docs/performance-emulator.md")
-    ap.add_argument(
-        "--baseline",
-        metavar="REV",
-        help="also measure the package at git revision REV, in the same run (side by side)",
-    )
-    ap.add_argument("--json-out", metavar="FILE", help="write the raw figures to FILE and stop")
+    add_baseline_arguments(ap)
     args = ap.parse_args()
     seconds = 4.0 if args.quick else 10.0
     facts = machine_facts()

@@ -24,6 +24,7 @@ import time
 from pathlib import Path
 
 from pages import (
+    add_baseline_arguments,
     argv,
     command_line,
     machine_facts,
@@ -60,12 +61,7 @@ def main(argv_: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--write", action="store_true", help="write docs/performance-sweep.md")
-    ap.add_argument(
-        "--baseline",
-        metavar="REV",
-        help="also measure the package at git revision REV, in the same run (side by side)",
-    )
-    ap.add_argument("--json-out", metavar="FILE", help="write the raw figures to FILE and stop")
+    add_baseline_arguments(ap)
     args = ap.parse_args(argv_)
     facts = machine_facts()
     load0 = os.getloadavg()[0]

@@ -9,6 +9,7 @@ library versions, and the command by its path in the repository: never a machine
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import platform
@@ -150,6 +151,17 @@ def publish(
         print(write_page(name, text, headlines, command, facts))
     else:
         print(text)
+
+
+def add_baseline_arguments(ap: argparse.ArgumentParser) -> None:
+    """``--baseline REV`` (measure the package at REV too, side by side) and ``--json-out FILE``
+    (what :func:`measure_at_revision` calls the benchmark with: the raw figures, no page)."""
+    ap.add_argument(
+        "--baseline",
+        metavar="REV",
+        help="also measure the package at git revision REV, in the same run (side by side)",
+    )
+    ap.add_argument("--json-out", metavar="FILE", help="write the raw figures to FILE and stop")
 
 
 def measure_at_revision(rev: str, script: str, args: Sequence[str]) -> object:
