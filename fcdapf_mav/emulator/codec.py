@@ -261,7 +261,6 @@ class PayloadPacker:
         "_arrays",
         "_has_arrays",
         "_nfields",
-        "_slot_of",
         "_struct",
         "_wire",
         "crc_extra",
@@ -275,15 +274,14 @@ class PayloadPacker:
         self.crc_extra: int = cls.crc_extra
         self._struct = cls.unpacker
         self._nfields = len(cls.fieldnames)
-        # decl index -> wire slot; wire slots in order; slot length > 1 means a numeric array
-        self._slot_of = list(cls.orders)
+        # cls.orders: decl index -> wire slot; slot length > 1 means a numeric array
         self._arrays = [length > 1 for length in cls.lengths]
         self._has_arrays = any(self._arrays)
         # The wire order is one C-level gather of the declared values: telemetry is packed
         # several hundred times per vehicle-second, and a Python loop over the fields was the
         # emulator's largest single cost at full speed.
         decl_of_slot = [0] * self._nfields
-        for decl, slot in enumerate(self._slot_of):
+        for decl, slot in enumerate(cls.orders):
             decl_of_slot[slot] = decl
         gather = operator.itemgetter(*decl_of_slot)
         self._wire: Callable[[Sequence[Any]], tuple[Any, ...]] = (
