@@ -67,6 +67,7 @@ from fcdapf_mav.logs.context import PLANNING_END_TEXT, PLANNING_START_TEXT
 from fcdapf_mav.logs.export import TLOG_NAME, ExportResult, write_outputs
 from fcdapf_mav.logs.tlog import TlogWriter, read_tlog
 from fcdapf_mav.logs.tracks import extract
+from fcdapf_mav.planner import kernels
 
 logger = logging.getLogger(__name__)
 
@@ -182,6 +183,12 @@ class Runner:
         m = self.mission
         self.run_dir = self.run_dir or new_run_dir(m.log_dir)
         result = RunResult(ok=False, run_dir=self.run_dir)
+        # before any vehicle arms: compiling in flight would stop the setpoints for seconds
+        compile_s = kernels.compile_for_flight()
+        if compile_s > 1.0:
+            self.status.event(
+                f"planner compiled in {compile_s:.1f} s (once per install; cached from now on)"
+            )
         planner = scenario_adapter.make_planner(m)
         guard = scenario_adapter.make_guard(m)
         self.guard = guard

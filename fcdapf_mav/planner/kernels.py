@@ -10,14 +10,75 @@ broadcasting and the shapes, the kernels see flat ``(P, 2)`` point lists.
 
 Everything here is ``cache=True`` and calls nothing outside this file, so numba's on-disk cache,
 which watches only this file, is never stale.
+
+**Compiled before a flight, never in it.** numba compiles a kernel on its first call for each new
+set of argument types; the first flight after an install would compile them all in its first
+planning ticks, about 10 s of one core, with the interpreter lock held in bursts, while the
+vehicles are in OFFBOARD: PX4's offboard loss (1 s) fires. So each kernel the ground station
+calls in flight declares the argument types it is called with (``@_flight``), and
+:func:`compile_for_flight` compiles them (or loads them from the cache) before any vehicle arms.
+A type it does not declare would still compile on its first call, so
+``tests/gcs/test_flight_compiles.py`` flies missions in a fresh interpreter and fails on any kernel
+compiled after :func:`compile_for_flight`.
 """
 
 from __future__ import annotations
 
 import math
+import time
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+
+
+def _array(dtype: Any, ndim: int, layout: str = "C", readonly: bool = False) -> types.Array:
+    return types.Array(dtype, ndim, layout, readonly=readonly)
+
+
+_F8, _I8 = types.float64, types.int64
+_F1, _F2, _F3 = (_array(types.float64, n) for n in (1, 2, 3))
+_F1_RO = _array(types.float64, 1, readonly=True)
+"""``GridMap.origin``: a read-only array (a cached property nobody may change)."""
+_F2_ANY = _array(types.float64, 2, "A")
+"""A column slice, ``pos[:, :2]`` of an ``(N, 3)`` array."""
+_F2_ANY_RO = _array(types.float64, 2, "A", readonly=True)
+"""``np.broadcast_to`` of a per-obstacle gain."""
+_B1, _B2, _B3 = (_array(types.bool_, n) for n in (1, 2, 3))
+_I1, _I2 = (_array(types.intp, n) for n in (1, 2))
+_I8_1 = _array(types.int8, 1)
+
+_FLIGHT: dict[str, tuple[Any, tuple[tuple[Any, ...], ...]]] = {}
+"""Kernel name -> (dispatcher, the argument types a flight calls it with)."""
+
+
+def _flight(*signatures: tuple[Any, ...]) -> Callable[[Callable[..., Any]], Any]:
+    """``njit(cache=True)``, and the argument types the ground station calls the kernel with in
+    flight, for :func:`compile_for_flight`."""
+
+    def decorate(fn: Callable[..., Any]) -> Any:
+        dispatcher = njit(cache=True)(fn)
+        _FLIGHT[fn.__name__] = (dispatcher, signatures)
+        return dispatcher
+
+    return decorate
+
+
+def compile_for_flight() -> float:
+    """Compile every kernel a flight calls, for the argument types it calls it with (from numba's
+    on-disk cache after the first time: about 10 s once per install, then well under 1 s);
+    returns the seconds taken. Idempotent and cheap once done in a process."""
+    t0 = time.perf_counter()
+    for dispatcher, signatures in _FLIGHT.values():
+        for signature in signatures:
+            dispatcher.compile(signature)
+    return time.perf_counter() - t0
+
+
+def flight_kernels() -> dict[str, Any]:
+    """Name -> dispatcher of the kernels :func:`compile_for_flight` prepares."""
+    return {name: d for name, (d, _) in _FLIGHT.items()}
 
 
 @njit(cache=True, inline="always")
@@ -27,7 +88,7 @@ def _dist(an: float, ae: float, bn: float, be: float) -> float:
     return math.sqrt(dn * dn + de * de)
 
 
-@njit(cache=True)
+@_flight((_F2, _F2, _F1))
 def circle_signed_distance(
     points: np.ndarray, centres: np.ndarray, radii: np.ndarray
 ) -> np.ndarray:
@@ -52,7 +113,7 @@ def _segment_distance(pn: float, pe: float, an: float, ae: float, bn: float, be:
     return _dist(pn, pe, an + t * abn, ae + t * abe)
 
 
-@njit(cache=True)
+@_flight((_F2, _F2, _F2))
 def segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``(P, S)``: distance from points ``(P, 2)`` to segments ``a -> b`` ``(S, 2)``."""
     n_p, n_s = points.shape[0], a.shape[0]
@@ -65,7 +126,7 @@ def segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.nda
     return out
 
 
-@njit(cache=True)
+@_flight((_F2, _F3, _B2, _F3))
 def convex_polygons_signed_distance(
     points: np.ndarray, vertices: np.ndarray, valid: np.ndarray, ends: np.ndarray
 ) -> np.ndarray:
@@ -111,7 +172,7 @@ def known_occupied(
     return out
 
 
-@njit(cache=True)
+@_flight((_F2_ANY, _F1_RO, _F8, _I2, _B3, _I1, _I2, _F2))
 def window_geometry(
     pos: np.ndarray,
     origin: np.ndarray,
@@ -155,7 +216,7 @@ def window_geometry(
     return cell, cells, centres, blocked, nb_dist, dist_goal
 
 
-@njit(cache=True)
+@_flight((_F2, _I8, _F8))
 def nearest_neighbours(pos: np.ndarray, j: int, radius_m: float) -> tuple[np.ndarray, np.ndarray]:
     """``window.neighbours`` by its distance matrix: for positions ``(N, 2)`` the ``j`` nearest
     other vehicles of each ``(N, j)`` (nearest first, ties in index order: a stable sort of the
@@ -226,7 +287,7 @@ def _pairwise_sum(a: np.ndarray) -> float:
     return _pairwise_sum(a[:half]) + _pairwise_sum(a[half:])
 
 
-@njit(cache=True)
+@_flight((_F3, _F2, _F8, _B2), (_F3, _F2_ANY_RO, _F8, _B2))
 def window_repulsion(
     dist: np.ndarray, k: np.ndarray, length_scale_m: float, mask: np.ndarray
 ) -> np.ndarray:
@@ -247,7 +308,7 @@ def window_repulsion(
     return out
 
 
-@njit(cache=True)
+@_flight((_F2, _F1_RO, _F8, _B3, _I1, _F2, _F1, _B2))
 def safe_points(
     points: np.ndarray,
     origin: np.ndarray,
@@ -333,7 +394,7 @@ def _node_index(x: float, axis: np.ndarray) -> float:
     return slope * (x - axis[lo]) + float(lo)
 
 
-@njit(cache=True)
+@_flight((_F1, _F1, _F1, _F1, _F1, _F1, _F2))
 def trilinear_lookup(
     x0: np.ndarray,
     x1: np.ndarray,
@@ -369,7 +430,7 @@ def trilinear_lookup(
     return out
 
 
-@njit(cache=True)
+@_flight((_F2_ANY, _F2, _F2, _F2, _B2, _F8, _F2, _F2, _F1, _B2, _F2, _I2, _B2, _F8, _F8))
 def approach_clearance(
     pos: np.ndarray,
     probe: np.ndarray,
@@ -418,7 +479,7 @@ def approach_clearance(
     return out
 
 
-@njit(cache=True)
+@_flight((_F2_ANY, _F3, _F2, _B1, _F2, _F1, _F1, _F8, _F8, _F8))
 def moving_window(
     pos: np.ndarray,
     centres: np.ndarray,
@@ -459,7 +520,7 @@ def moving_window(
     return visible, sd, ends, covered
 
 
-@njit(cache=True)
+@_flight((_I1, _I2, _B2, _B2, _I1, _I2, _I8_1, _I1, _I1, _I1, _I2, _I8_1, _F2, _F1_RO, _F8, _I1))
 def wall_follow(
     walling: np.ndarray,
     cell: np.ndarray,
