@@ -102,8 +102,19 @@ class Rig:
         return self
 
     def planning_at(self, t_s: float) -> None:
-        """Wait until the planning loop has passed ``t_s`` of vehicle time."""
-        wait_for(lambda: self.watch.plan_t_s >= t_s, 90.0, f"planning time {t_s:g} s")
+        """Wait until the planning loop has passed ``t_s`` of vehicle time; a run that ends
+        before fails the wait at once, with its reason."""
+
+        def reached() -> bool:
+            if self.watch.plan_t_s >= t_s:
+                return True
+            assert self._thread is not None and self._thread.is_alive(), (
+                f"the run ended before planning time {t_s:g} s: "
+                f"{self.result.reason if self.result else 'no result'}"
+            )
+            return False
+
+        wait_for(reached, 90.0, f"planning time {t_s:g} s")
 
     def fleet_time_s(self) -> float:
         """The ground station's run clock now (s)."""
