@@ -55,7 +55,7 @@ def cross2(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
 
 
-def _flat_points(points_ne_m: np.ndarray) -> np.ndarray:
+def flat_points(points_ne_m: np.ndarray) -> np.ndarray:
     """Points ``(..., 2)`` as one contiguous ``(P, 2)`` float array for the kernels."""
     return np.ascontiguousarray(points_ne_m, dtype=np.float64).reshape(-1, 2)
 
@@ -68,7 +68,7 @@ def circle_signed_distance(
     points_ne_m = np.asarray(points_ne_m)
     centres = np.ascontiguousarray(centres_ne_m, dtype=np.float64).reshape(-1, 2)
     radii = np.ascontiguousarray(radii_m, dtype=np.float64).reshape(-1)
-    out = kernels.circle_signed_distance(_flat_points(points_ne_m), centres, radii)
+    out = kernels.circle_signed_distance(flat_points(points_ne_m), centres, radii)
     return out.reshape(*points_ne_m.shape[:-1], centres.shape[0])
 
 
@@ -85,7 +85,7 @@ def segment_distance(points_ne_m: np.ndarray, a_ne_m: np.ndarray, b_ne_m: np.nda
     b = np.asarray(b_ne_m, dtype=np.float64)
     if b.shape != a.shape:
         b = np.broadcast_to(b, a.shape)
-    out = kernels.segment_distance(_flat_points(points_ne_m), _flat_points(a), _flat_points(b))
+    out = kernels.segment_distance(flat_points(points_ne_m), flat_points(a), flat_points(b))
     return out.reshape(*points_ne_m.shape[:-1], *a.shape[:-1])
 
 
@@ -132,7 +132,7 @@ def convex_polygons_signed_distance(
     points_ne_m = np.asarray(points_ne_m)
     ends = polygon_edge_ends(vertices_ne_m, valid) if edge_ends_ne_m is None else edge_ends_ne_m
     out = kernels.convex_polygons_signed_distance(
-        _flat_points(points_ne_m),
+        flat_points(points_ne_m),
         np.ascontiguousarray(vertices_ne_m, dtype=np.float64),
         np.ascontiguousarray(valid, dtype=np.bool_),
         np.ascontiguousarray(ends, dtype=np.float64),

@@ -154,6 +154,36 @@ def convex_polygons_signed_distance(
     return out
 
 
+@_flight((_F2, _F2, _F1, _I1, _F3, _B2, _F3, _I1, _I8))
+def obstacle_signed_distance(
+    points: np.ndarray,
+    centres: np.ndarray,
+    radii: np.ndarray,
+    circle_ids: np.ndarray,
+    vertices: np.ndarray,
+    valid: np.ndarray,
+    ends: np.ndarray,
+    polygon_ids: np.ndarray,
+    n_obstacles: int,
+) -> np.ndarray:
+    """``(P, M)``: ``ObstacleSet.signed_distance`` of points ``(P, 2)``, the circles' columns
+    (``circle_ids``) from :func:`circle_signed_distance`, the polygons' (``polygon_ids``) from
+    :func:`convex_polygons_signed_distance`, in one call."""
+    n_p = points.shape[0]
+    out = np.empty((n_p, n_obstacles))
+    if circle_ids.size:
+        c = circle_signed_distance(points, centres, radii)
+        for i in range(n_p):
+            for q in range(circle_ids.size):
+                out[i, circle_ids[q]] = c[i, q]
+    if polygon_ids.size:
+        g = convex_polygons_signed_distance(points, vertices, valid, ends)
+        for i in range(n_p):
+            for q in range(polygon_ids.size):
+                out[i, polygon_ids[q]] = g[i, q]
+    return out
+
+
 @njit(cache=True)
 def known_occupied(
     cells: np.ndarray, rows: np.ndarray, stack: np.ndarray, set_id: np.ndarray

@@ -16,10 +16,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from fcdapf_mav.planner import kernels
 from fcdapf_mav.planner.errors import PlannerInputError
 from fcdapf_mav.planner.geometry import (
-    circle_signed_distance,
-    convex_polygons_signed_distance,
+    flat_points,
     is_convex_polygon,
     orient_positive,
     polygon_edge_ends,
@@ -220,21 +220,21 @@ class ObstacleSet:
         )
 
     def signed_distance(self, points_ne_m: np.ndarray) -> np.ndarray:
-        """Signed distance from points ``(..., 2)`` to every obstacle -> ``(..., M)`` (m)."""
+        """Signed distance from points ``(..., 2)`` to every obstacle -> ``(..., M)`` (m): the
+        circles' and the polygons' (``geometry.py``) in one compiled call."""
         points_ne_m = np.asarray(points_ne_m, dtype=np.float64)
-        out = np.empty((*points_ne_m.shape[:-1], len(self.obstacles)))
-        if self.circle_ids.size:
-            out[..., self.circle_ids] = circle_signed_distance(
-                points_ne_m, self.circle_centres_ne_m, self.circle_radii_m
-            )
-        if self.polygon_ids.size:
-            out[..., self.polygon_ids] = convex_polygons_signed_distance(
-                points_ne_m,
-                self.polygon_vertices_ne_m,
-                self.polygon_valid,
-                self.polygon_edge_ends_ne_m,
-            )
-        return out
+        out = kernels.obstacle_signed_distance(
+            flat_points(points_ne_m),
+            self.circle_centres_ne_m,
+            self.circle_radii_m,
+            self.circle_ids,
+            self.polygon_vertices_ne_m,
+            self.polygon_valid,
+            self.polygon_edge_ends_ne_m,
+            self.polygon_ids,
+            len(self.obstacles),
+        )
+        return out.reshape(*points_ne_m.shape[:-1], len(self.obstacles))
 
     def bounding_boxes(self) -> np.ndarray:
         """Axis-aligned bounds ``(M, 2, 2)``: ``[j, 0]`` = (north_min, east_min), ``[j, 1]`` =

@@ -55,6 +55,39 @@ def test_polygons_match_numpy_exactly_and_sign_inside():
     assert got[-2, 0] == pytest.approx(-5.0) and got[-1, 1] < 0.0
 
 
+def test_an_obstacle_set_is_its_circles_and_polygons_in_their_columns():
+    """``ObstacleSet.signed_distance`` (one kernel call) puts each circle's and each polygon's
+    distances in that obstacle's column, the same numbers as the per-kind kernels; shapes kept."""
+    from fcdapf_mav.planner.obstacles import CircleObstacle, ObstacleSet, PolygonObstacle
+
+    square = ((0.0, 0.0), (0.0, 10.0), (10.0, 10.0), (10.0, 0.0))
+    tri = ((20.0, 20.0), (30.0, 20.0), (20.0, 35.0))
+    obstacles = ObstacleSet.of(
+        [
+            CircleObstacle((40.0, 5.0), 3.0),
+            PolygonObstacle(square),
+            CircleObstacle((-8.0, 12.0), 1.5),
+            PolygonObstacle(tri),
+        ]
+    )
+    p = RNG.uniform(-10, 40, (4, 25, 2))
+    got = obstacles.signed_distance(p)
+    assert got.shape == (4, 25, 4)
+    flat = p.reshape(-1, 2)
+    circles = kernels.circle_signed_distance(
+        flat, obstacles.circle_centres_ne_m, obstacles.circle_radii_m
+    )
+    polygons = kernels.convex_polygons_signed_distance(
+        flat,
+        obstacles.polygon_vertices_ne_m,
+        obstacles.polygon_valid,
+        obstacles.polygon_edge_ends_ne_m,
+    )
+    want = np.stack([circles[:, 0], polygons[:, 0], circles[:, 1], polygons[:, 1]], axis=1)
+    np.testing.assert_array_equal(got.reshape(-1, 4), want)
+    assert ObstacleSet.of([]).signed_distance(p).shape == (4, 25, 0)
+
+
 def test_point_mass_step_matches_the_numpy_model_exactly():
     n, kp, vmax, amax, dt = 6, 1.5, 5.0, 2.0, 0.02
     pos, vel = RNG.uniform(-20, 20, (n, 3)), RNG.uniform(-6, 6, (n, 3))

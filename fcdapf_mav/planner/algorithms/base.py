@@ -41,7 +41,14 @@ from typing import ClassVar
 import numpy as np
 
 from fcdapf_mav.planner import kernels
-from fcdapf_mav.planner.algorithms.contract import PlannerParams, PlanOutput, VehicleStatus
+from fcdapf_mav.planner.algorithms.contract import (
+    AT_GOAL,
+    EN_ROUTE,
+    ESCAPING,
+    LOCAL_MINIMUM,
+    PlannerParams,
+    PlanOutput,
+)
 from fcdapf_mav.planner.algorithms.terms import PotentialTerms
 from fcdapf_mav.planner.algorithms.window import (
     CENTRE,
@@ -178,11 +185,11 @@ class GridPotentialPlanner(PotentialTerms, ABC):
         rows = np.arange(self.n)
         target = ctx.centres[rows, k_best].copy()
         none_free = ~np.isfinite(u[rows, k_best])
-        for i in np.flatnonzero(none_free):
+        for i in np.flatnonzero(none_free) if none_free.any() else ():
             # Inside a blocked region (overrun by a moving obstacle's corridor, or drifted into
             # an obstacle): head for the nearest free cell outside it.
             target[i] = self._nearest_free(i, ctx)
-        status = np.where(k_best == CENTRE, VehicleStatus.LOCAL_MINIMUM, VehicleStatus.EN_ROUTE)
+        status = np.where(k_best == CENTRE, LOCAL_MINIMUM, EN_ROUTE)
         status = status.astype(np.int8)
         target, status = self.adjust_targets(ctx, target, status)
 
@@ -204,9 +211,7 @@ class GridPotentialPlanner(PotentialTerms, ABC):
         room = np.maximum(np.minimum(clearance - reaction, ctx.dist_goal), 0.0)
         brake = np.sqrt(2.0 * p.brake_accel_m_s2 * room)
         speed = np.minimum(clamp(speed_frac, 0.0, 1.0) * p.cruise_speed_m_s, brake)
-        speed = np.where(
-            status == VehicleStatus.ESCAPING, np.minimum(speed, p.escape_speed_m_s), speed
-        )
+        speed = np.where(status == ESCAPING, np.minimum(speed, p.escape_speed_m_s), speed)
         step = (speed * p.planner_period_s)[:, None]
         sp = pos + step * unit_from_bearing(psi)
         # A smoothed heading that would put the setpoint in a blocked cell snaps to the chosen cell.
@@ -223,7 +228,7 @@ class GridPotentialPlanner(PotentialTerms, ABC):
         sp[unsafe] = target[unsafe]
         vff = speed[:, None] * direction
 
-        hold = status == VehicleStatus.LOCAL_MINIMUM
+        hold = status == LOCAL_MINIMUM
         sp[hold] = target[hold]
         vff[hold] = 0.0
         speed = np.where(hold, 0.0, speed)
@@ -233,7 +238,7 @@ class GridPotentialPlanner(PotentialTerms, ABC):
         sp[capture] = self.goals_ne_m[capture]
         vff[capture] = 0.0
         speed = np.where(capture, 0.0, speed)
-        status[capture] = VehicleStatus.AT_GOAL
+        status[capture] = AT_GOAL
 
         safe_sp, overridden = enforce_safe_setpoints(
             grid,

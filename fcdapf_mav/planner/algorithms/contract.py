@@ -34,6 +34,12 @@ class VehicleStatus(IntEnum):
     """FCDAPF escape from a local minimum is active (wall following, ``fcdapf.py``)."""
 
 
+EN_ROUTE, AT_GOAL = int(VehicleStatus.EN_ROUTE), int(VehicleStatus.AT_GOAL)
+LOCAL_MINIMUM, ESCAPING = int(VehicleStatus.LOCAL_MINIMUM), int(VehicleStatus.ESCAPING)
+"""The statuses as plain ints, for a tick's array operations: NumPy compares an int8 array with an
+IntEnum member about 15 us slower than with an int (7 % of a tick where a tick did it thrice)."""
+
+
 @dataclass(frozen=True)
 class PlannerParams:
     """Parameters shared by the grid algorithms (units in every name or field doc)."""

@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from fcdapf_mav.planner.algorithms.base import GridPotentialPlanner
-from fcdapf_mav.planner.algorithms.contract import VehicleStatus
+from fcdapf_mav.planner.algorithms.contract import EN_ROUTE
 from fcdapf_mav.planner.algorithms.registry import register
 from fcdapf_mav.planner.algorithms.window import CENTRE, TickContext
 from fcdapf_mav.planner.geodesic import clearance_cost, geodesic_distance
@@ -117,7 +117,7 @@ class FCDAPFGeo(GridPotentialPlanner):
         cap = self.params.potential.cap
         cell_m = self.world.grid.cell_m
         orth = u[:, [0, 4, 2, 6]]  # N, S, E, W
-        ok = np.all(orth < cap, axis=1) & (status == VehicleStatus.EN_ROUTE)
+        ok = np.all(orth < cap, axis=1) & (status == EN_ROUTE)
         orth = np.where(ok[:, None], orth, 0.0)
         grad = np.stack([orth[:, 0] - orth[:, 1], orth[:, 2] - orth[:, 3]], axis=1) / (2 * cell_m)
         norm = np.linalg.norm(grad, axis=1)
