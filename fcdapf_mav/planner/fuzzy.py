@@ -257,13 +257,17 @@ class FuzzySurface:
         h = np.asarray(heading_error_rad, dtype=np.float64)
         if (np.abs(h) > PI).any():
             h = np.where(np.abs(h) > PI, (h + PI) % (2.0 * PI) - PI, h)
-        d, c, h = np.broadcast_arrays(
-            np.asarray(dist_goal_m, dtype=np.float64), np.asarray(clearance_m, dtype=np.float64), h
-        )
-        out = kernels.trilinear_lookup(
-            np.ravel(d), np.ravel(c), np.ravel(h), *self.axes, self._table
-        )
-        return out[:, 0].reshape(d.shape), out[:, 1].reshape(d.shape)
+        d = np.asarray(dist_goal_m, dtype=np.float64)
+        c = np.asarray(clearance_m, dtype=np.float64)
+        if d.ndim == 1 and d.shape == c.shape == h.shape:  # a tick's (N,): nothing to broadcast
+            shape = d.shape
+            d, c, h = (np.ascontiguousarray(a) for a in (d, c, h))
+        else:
+            d, c, h = np.broadcast_arrays(d, c, h)
+            shape = d.shape
+            d, c, h = np.ravel(d), np.ravel(c), np.ravel(h)
+        out = kernels.trilinear_lookup(d, c, h, *self.axes, self._table)
+        return out[:, 0].reshape(shape), out[:, 1].reshape(shape)
 
 
 def compile_surface(

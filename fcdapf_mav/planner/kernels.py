@@ -43,8 +43,6 @@ _F1_RO = _array(types.float64, 1, readonly=True)
 """``GridMap.origin``: a read-only array (a cached property nobody may change)."""
 _F2_ANY = _array(types.float64, 2, "A")
 """A column slice, ``pos[:, :2]`` of an ``(N, 3)`` array."""
-_F2_ANY_RO = _array(types.float64, 2, "A", readonly=True)
-"""``np.broadcast_to`` of a per-obstacle gain."""
 _B1, _B2, _B3 = (_array(types.bool_, n) for n in (1, 2, 3))
 _I1, _I2 = (_array(types.intp, n) for n in (1, 2))
 _I8_1 = _array(types.int8, 1)
@@ -317,7 +315,7 @@ def _pairwise_sum(a: np.ndarray) -> float:
     return _pairwise_sum(a[:half]) + _pairwise_sum(a[half:])
 
 
-@_flight((_F3, _F2, _F8, _B2), (_F3, _F2_ANY_RO, _F8, _B2))
+@_flight((_F3, _F2, _F8, _B2))
 def window_repulsion(
     dist: np.ndarray, k: np.ndarray, length_scale_m: float, mask: np.ndarray
 ) -> np.ndarray:

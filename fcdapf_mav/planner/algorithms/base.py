@@ -100,8 +100,9 @@ class GridPotentialPlanner(PotentialTerms, ABC):
         pp = self.params.potential
         self.k_att = self._per_vehicle("k_att", k_att, pp.k_att)
         self.k_vehicle = self._per_vehicle("k_vehicle", k_vehicle, pp.k_vehicle)
-        self.k_static = world.static.k_repulsion(pp.k_obstacle)
-        self.k_moving = world.moving.k_repulsion(pp.k_moving)
+        # one row per vehicle, as the repulsion kernel reads them (built once, not per tick)
+        self.k_static = np.tile(world.static.k_repulsion(pp.k_obstacle), (self.n, 1))
+        self.k_moving = np.tile(world.moving.k_repulsion(pp.k_moving), (self.n, 1))
         self.moving_radii_m = world.moving.radii_m
         self.moving_radii_infl_m = self.moving_radii_m + world.safety_radius_m
         self.surface = surface or default_surface()

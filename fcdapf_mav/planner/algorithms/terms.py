@@ -31,9 +31,9 @@ class PotentialTerms:
     k_vehicle: np.ndarray
     """(N,) gains of each vehicle's repulsion on the others."""
     k_static: np.ndarray
-    """Per static obstacle repulsion gains."""
+    """(N, M) per static obstacle repulsion gains (the same row for every vehicle)."""
     k_moving: np.ndarray
-    """Per moving obstacle repulsion gains."""
+    """(N, Mm) per moving obstacle repulsion gains (the same row for every vehicle)."""
 
     def vehicle_repulsion(self, ctx: TickContext) -> np.ndarray:
         """Sum of ``k_Rj / (d_j / L)`` over each vehicle's neighbours at the window cells ``(N,
@@ -52,7 +52,7 @@ class PotentialTerms:
         sd = self.world.static.signed_distance(ctx.centres) - self.world.safety_radius_m
         return kernels.window_repulsion(
             sd,
-            np.broadcast_to(self.k_static, self.known.known.shape),
+            self.k_static,
             self.params.potential.length_scale_m,
             self.known.known,
         )
@@ -63,7 +63,7 @@ class PotentialTerms:
             return np.zeros(ctx.cells.shape[:2])
         return kernels.window_repulsion(
             ctx.moving_sd,
-            np.broadcast_to(self.k_moving, ctx.moving_visible.shape),
+            self.k_moving,
             self.params.potential.length_scale_m,
             ctx.moving_visible,
         )
