@@ -78,10 +78,12 @@ class GridMap:
         o.flags.writeable = False
         return o
 
-    @property
+    @functools.cached_property
     def size_ne_m(self) -> np.ndarray:
-        """Extent ``(2,)`` of the map along north and east (m)."""
-        return np.array([self.n_north, self.n_east], dtype=np.float64) * self.cell_m
+        """Extent ``(2,)`` of the map along north and east (m), read-only (built once)."""
+        s = np.array([self.n_north, self.n_east], dtype=np.float64) * self.cell_m
+        s.flags.writeable = False
+        return s
 
     @property
     def half_diagonal_m(self) -> float:

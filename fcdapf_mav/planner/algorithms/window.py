@@ -75,13 +75,13 @@ def neighbours(
     j = min(n - 1, k_max)
     if j <= 0:
         return np.zeros((n, 0), dtype=np.intp), np.zeros((n, 0), dtype=bool)
-    rows = np.arange(n)[:, None]
     if use_tree is None:
         use_tree = n >= KDTREE_MIN_VEHICLES
     if not use_tree:
         return kernels.nearest_neighbours(
             np.ascontiguousarray(pos_ne_m, dtype=np.float64), j, radius_m
         )
+    rows = np.arange(n)[:, None]
     tree = cKDTree(pos_ne_m)
     ub = radius_m * (1 + 1e-12) if math.isfinite(radius_m) else np.inf
     d, idx = tree.query(pos_ne_m, k=j + 1, distance_upper_bound=ub)
