@@ -233,9 +233,12 @@ class Runner:
             try:
                 result.export = self.export() if self.export_outputs else None
             except Exception as exc:  # an export problem must not hide the flight's outcome
-                logger.exception("export failed")
                 if result.ok:
+                    logger.exception("export failed")
                     result.ok, result.reason, result.error = False, f"export failed: {exc}", exc
+                else:  # e.g. stopped before any vehicle was heard: nothing to export, no trace
+                    debug = logger.isEnabledFor(logging.DEBUG)
+                    logger.warning("no export of this run: %s", exc, exc_info=debug)
             result.wall_s = time.monotonic() - wall0
         return result
 
