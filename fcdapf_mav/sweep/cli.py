@@ -48,13 +48,23 @@ def _parser() -> argparse.ArgumentParser:
         "(default), the .tlog with CSV, summary and plot, or nothing",
     )
     rep = sub.add_parser("report", help="write docs/sweep.md and figures from a sweep folder")
-    rep.add_argument("dir", type=Path)
-    rep.add_argument("--doc", type=Path, default=Path("docs/sweep.md"))
-    rep.add_argument("--figures", type=Path, default=None, help="default: <doc dir>/figures")
+    rep.add_argument("dir", type=Path, help="the sweep folder (the --out of run)")
+    rep.add_argument(
+        "--doc",
+        type=Path,
+        default=Path("docs/sweep.md"),
+        help="the page to write (default: %(default)s)",
+    )
+    rep.add_argument(
+        "--figures",
+        type=Path,
+        default=None,
+        help="folder of the figures (default: <doc dir>/figures)",
+    )
     one = sub.add_parser("scenario", help="print one generated scenario as mission YAML")
-    one.add_argument("spec", type=Path)
-    one.add_argument("index", type=int)
-    p.add_argument("-v", "--verbose", action="store_true")
+    one.add_argument("spec", type=Path, help="sweep spec (YAML)")
+    one.add_argument("index", type=int, help="scenario index (0-based, as in the run ids)")
+    p.add_argument("-v", "--verbose", action="store_true", help="log at info level")
     return p
 
 
