@@ -21,7 +21,7 @@ from .conftest import load, mission_doc
 ROOT = Path(__file__).resolve().parents[2]
 WATCHED = ("fcdapf_mav.planner", "fcdapf_mav.formation_detector", "fcdapf_mav.gcs")
 """Modules whose kernels run in the ground station (the emulator's are not flight software)."""
-POLYGON = {"type": "polygon", "vertices_cells": [[40, 60], [60, 60], [60, 65], [40, 65]]}
+POLYGON = {"type": "polygon", "vertices_cells": [[30, 70], [40, 70], [40, 75], [30, 75]]}
 
 
 def _signatures() -> dict[str, set[str]]:
@@ -63,16 +63,15 @@ def _fly_fresh(missions_json: str) -> None:
 
 
 def test_no_planner_kernel_compiles_in_flight(tmp_path):
-    """Static circles with FCDAPF's escape (v_formation), a moving obstacle (exp3) and a polygon:
-    every kernel type they use is prepared before the flight."""
+    """Static circles with FCDAPF's escape (v_formation), then a moving obstacle beside a polygon
+    (exp3 with one added): every kernel type they use is prepared before the flight."""
     import yaml
 
     docs = {
         "v_formation": mission_doc("v_formation.yaml"),
-        "exp3": mission_doc("v_formation_exp3.yaml"),
-        "polygon": mission_doc("v_formation.yaml"),
+        "exp3_polygon": mission_doc("v_formation_exp3.yaml"),
     }
-    docs["polygon"]["scenario"]["obstacles"]["static"].append(POLYGON)
+    docs["exp3_polygon"]["scenario"]["obstacles"]["static"].append(POLYGON)
     paths = []
     for name, doc in docs.items():
         load(doc, tmp_path / name)  # valid as written
