@@ -23,18 +23,32 @@ from fcdapf_mav.emulator.emulator import Emulator
 from fcdapf_mav.emulator.status import VehicleStatus
 
 
-def free_udp_ports(n: int, host: str = "127.0.0.1") -> list[int]:
-    """``n`` distinct UDP ports that were free a moment ago (bound together, then released)."""
-    socks = []
+@contextmanager
+def held_udp_ports(n: int, host: str = "127.0.0.1") -> Iterator[tuple[int, ...]]:
+    """``n`` distinct loopback UDP ports held (bound) until the block ends, then free.
+
+    Hold the ports a ground station will listen on while the emulator (or a relay) binds its
+    own sockets with port 0: released before that, the operating system can hand one of them
+    to the emulator (about one run in three at 100 vehicles: 100 picks among some 28,000
+    ephemeral ports, and seen in the test suite at 3), and the link meant to listen there
+    finds it in use."""
+    socks: list[socket.socket] = []
     try:
         for _ in range(n):
-            s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            s.bind((host, 0))
-            socks.append(s)
-        return [s.getsockname()[1] for s in socks]
+            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            socks.append(sock)
+            sock.bind((host, 0))
+        yield tuple(sock.getsockname()[1] for sock in socks)
     finally:
-        for s in socks:
-            s.close()
+        for sock in socks:
+            sock.close()
+
+
+def free_udp_ports(n: int, host: str = "127.0.0.1") -> list[int]:
+    """``n`` distinct UDP ports that were free a moment ago (bound together, then released);
+    :func:`held_udp_ports` when sockets will be bound before the ports are used."""
+    with held_udp_ports(n, host) as ports:
+        return list(ports)
 
 
 @dataclass
@@ -77,12 +91,22 @@ def emulated_vehicles(
     Extra keyword arguments are ``EmulatorConfig`` fields (``clock="manual"``,
     ``signing_key=...``, ``params={...}``, ``boot_time_s=...``).
     """
-    emu = Emulator(emulator_config(n, autopilot, speedup, **config))
-    emu.start()
+    hold = n if autopilot == "px4" and "remote_ports" not in config else 0
+    with held_udp_ports(hold) as ports:  # the ground station's ports, while the emulator binds
+        if ports:
+            config["remote_ports"] = ports
+        emu = Emulator(emulator_config(n, autopilot, speedup, **config))
+        emu.start()
     try:
         yield EmulatedVehicles(emu, emu.connection_strings(), emu.mavsdk_urls())
     finally:
         emu.stop()
 
 
-__all__ = ["EmulatedVehicles", "emulated_vehicles", "emulator_config", "free_udp_ports"]
+__all__ = [
+    "EmulatedVehicles",
+    "emulated_vehicles",
+    "emulator_config",
+    "free_udp_ports",
+    "held_udp_ports",
+]

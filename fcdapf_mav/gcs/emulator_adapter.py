@@ -31,11 +31,9 @@ the new setpoint before advancing again.
 
 from __future__ import annotations
 
-import contextlib
 import logging
-import socket
 import threading
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -284,26 +282,6 @@ def traffic_specs(mission: Mission) -> tuple[TrafficSpec, ...]:
     )
 
 
-@contextlib.contextmanager
-def held_udp_ports(n: int, host: str = "127.0.0.1") -> Iterator[tuple[int, ...]]:
-    """``n`` loopback UDP ports held (bound) until the block ends, then free for the links.
-
-    The emulator binds its own sending ports with port 0; were the ground station's ports
-    released before that, the operating system could hand one of them to the emulator (about
-    one run in three at 100 vehicles: 100 picks among some 28,000 ephemeral ports), and the
-    link meant to listen there would find it in use."""
-    socks: list[socket.socket] = []
-    try:
-        for _ in range(n):
-            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            socks.append(sock)
-            sock.bind((host, 0))
-        yield tuple(sock.getsockname()[1] for sock in socks)
-    finally:
-        for sock in socks:
-            sock.close()
-
-
 def emulator_config(mission: Mission, speedup: float, **options: Any) -> EmulatorConfig:
     """The ``EmulatorConfig`` that flies ``mission`` (opens nothing)."""
     from fcdapf_mav.emulator.config import EmulatorConfig
@@ -372,6 +350,7 @@ def start(
     driver (``gcs.lockstep.Lockstep``) advances it; no pacer.
     """
     from fcdapf_mav.emulator import Emulator
+    from fcdapf_mav.emulator.harness import held_udp_ports
 
     if lockstep:
         options = {**options, "clock": "manual"}

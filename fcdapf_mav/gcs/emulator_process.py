@@ -25,12 +25,7 @@ import time
 from dataclasses import dataclass
 from typing import IO, TYPE_CHECKING, Any
 
-from fcdapf_mav.gcs.emulator_adapter import (
-    EmulatorUnavailable,
-    emulator_fields,
-    held_udp_ports,
-    ports_to_hold,
-)
+from fcdapf_mav.gcs.emulator_adapter import EmulatorUnavailable, emulator_fields, ports_to_hold
 from fcdapf_mav.geo import GeoPoint
 
 if TYPE_CHECKING:
@@ -147,6 +142,8 @@ def start(mission: Mission, speedup: float, **options: Any) -> EmulatorProcess:
     Raises:
         EmulatorUnavailable: the config is refused, or the child does not come up.
     """
+    from fcdapf_mav.emulator.harness import held_udp_ports
+
     t0 = time.monotonic()
     # the ground station's ports held until the child has bound its own (held_udp_ports)
     with held_udp_ports(ports_to_hold(mission, options)) as ports:

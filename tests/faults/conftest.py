@@ -8,7 +8,9 @@ from typing import Any
 
 import pytest
 
-from .rig import MISSIONS, Rig, close_rig, free_udp_ports, make_rig, mission_behind_relay, wait_for
+from fcdapf_mav.emulator.harness import free_udp_ports
+
+from .rig import MISSIONS, Rig, close_rig, make_rig, mission_behind_relay, wait_for
 
 __all__ = ["MISSIONS", "free_udp_ports", "mission_behind_relay", "wait_for"]
 

@@ -12,7 +12,7 @@ of the run folder.
 
 from __future__ import annotations
 
-import socket
+import contextlib
 import threading
 import time
 from collections.abc import Callable
@@ -23,6 +23,7 @@ from typing import Any
 import yaml
 
 from fcdapf_mav.emulator import GeoPoint
+from fcdapf_mav.emulator.harness import held_udp_ports
 from fcdapf_mav.gcs.mission import Mission, parse_mission
 from fcdapf_mav.gcs.runner import Runner, RunResult
 from fcdapf_mav.gcs.status import StatusBoard
@@ -35,17 +36,6 @@ the rest of the suite; 5x keeps the 20 Hz setpoint stream at 100 Hz wall with ma
 RUN_WALL_LIMIT_S = 120.0
 """Wall seconds a run of this suite may take at most: the backstop that turns a run that does
 not end by itself into a failure instead of a hang (never a measure of speed)."""
-
-
-def free_udp_ports(n: int) -> list[int]:
-    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
-    try:
-        for s in socks:
-            s.bind(("127.0.0.1", 0))
-        return [s.getsockname()[1] for s in socks]
-    finally:
-        for s in socks:
-            s.close()
 
 
 class StateTimeout(AssertionError):
@@ -90,8 +80,13 @@ class Rig:
     result: RunResult | None = None
     wall_s: float = 0.0
     _thread: threading.Thread | None = field(default=None, repr=False)
+    _held: contextlib.ExitStack = field(default_factory=contextlib.ExitStack, repr=False)
+    """The ground station's ports, held from the rig's making to the run's start: the emulator
+    and the relay bind their own sockets with port 0 meanwhile (``held_udp_ports``)."""
 
     def start(self) -> Rig:
+        self._held.close()
+
         def go() -> None:
             t0 = time.monotonic()
             self.result = self.runner.run()
@@ -163,7 +158,8 @@ def make_rig(
 ) -> Rig:
     """Emulator (started by ``start_fleet(n=..., speedup=..., **config)``), relay and runner,
     not started; ``changes`` are mission keys."""
-    gcs_ports = free_udp_ports(3)
+    held = contextlib.ExitStack()
+    gcs_ports = list(held.enter_context(held_udp_ports(3)))
     emu_mission, mission = mission_behind_relay(gcs_ports, tmp_path, **changes)
     h = emu_mission.home
     fleet = start_fleet(
@@ -187,11 +183,12 @@ def make_rig(
     ).start()
     watch = PlanningWatch()
     runner = Runner(mission, speedup=speedup, status=watch, record_setpoint_times=True)
-    return Rig(fleet, relay, mission, runner, watch)
+    return Rig(fleet, relay, mission, runner, watch, _held=held)
 
 
 def close_rig(r: Rig) -> None:
     """Interrupt a run still going (bounded) and stop the relay."""
+    r._held.close()
     if r._thread is not None and r._thread.is_alive():
         r.runner.interrupt()
         r._thread.join(RUN_WALL_LIMIT_S)
