@@ -74,11 +74,6 @@ def compile_for_flight() -> float:
     return time.perf_counter() - t0
 
 
-def flight_kernels() -> dict[str, Any]:
-    """Name -> dispatcher of the kernels :func:`compile_for_flight` prepares."""
-    return {name: d for name, (d, _) in _FLIGHT.items()}
-
-
 @njit(cache=True, inline="always")
 def _dist(an: float, ae: float, bn: float, be: float) -> float:
     """``|a - b|`` of two north/east points: ``sqrt(dn^2 + de^2)``, as ``np.linalg.norm``."""
@@ -86,7 +81,7 @@ def _dist(an: float, ae: float, bn: float, be: float) -> float:
     return math.sqrt(dn * dn + de * de)
 
 
-@_flight((_F2, _F2, _F1))
+@njit(cache=True)
 def circle_signed_distance(
     points: np.ndarray, centres: np.ndarray, radii: np.ndarray
 ) -> np.ndarray:
@@ -124,7 +119,7 @@ def segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.nda
     return out
 
 
-@_flight((_F2, _F3, _B2, _F3))
+@njit(cache=True)
 def convex_polygons_signed_distance(
     points: np.ndarray, vertices: np.ndarray, valid: np.ndarray, ends: np.ndarray
 ) -> np.ndarray:

@@ -41,7 +41,7 @@ def _signatures() -> dict[str, set[str]]:
 def _fly_fresh(missions_json: str) -> None:
     """In the fresh interpreter: compile for flight, fly each mission in lockstep, print what
     compiled after the preparation (JSON on the last line)."""
-    from fcdapf_mav.gcs import runner as runner_module  # noqa: F401  (imports the planner)
+    from fcdapf_mav.gcs.mission import load_mission
     from fcdapf_mav.gcs.runner import Runner
     from fcdapf_mav.planner import kernels
 
@@ -49,8 +49,6 @@ def _fly_fresh(missions_json: str) -> None:
     before = _signatures()
     report: dict[str, Any] = {"flights": [], "compiled_in_flight": {}}
     for path in json.loads(missions_json):
-        from fcdapf_mav.gcs.mission import load_mission
-
         res = Runner(load_mission(path), lockstep=True).run()
         report["flights"].append(
             {"mission": path, "ok": res.ok, "reason": res.reason, "ticks": res.plan_ticks}
@@ -74,8 +72,8 @@ def test_no_planner_kernel_compiles_in_flight(tmp_path):
     docs["exp3_polygon"]["scenario"]["obstacles"]["static"].append(POLYGON)
     paths = []
     for name, doc in docs.items():
-        load(doc, tmp_path / name)  # valid as written
         doc["log"] = {"dir": str(tmp_path / name)}
+        load(doc, tmp_path / name)  # valid as written
         p = tmp_path / f"{name}.yaml"
         p.write_text(yaml.safe_dump(doc))
         paths.append(str(p))

@@ -186,10 +186,11 @@ class GridPotentialPlanner(PotentialTerms, ABC):
         rows = np.arange(self.n)
         target = ctx.centres[rows, k_best].copy()
         none_free = ~np.isfinite(u[rows, k_best])
-        for i in np.flatnonzero(none_free) if none_free.any() else ():
+        if none_free.any():
             # Inside a blocked region (overrun by a moving obstacle's corridor, or drifted into
             # an obstacle): head for the nearest free cell outside it.
-            target[i] = self._nearest_free(i, ctx)
+            for i in np.flatnonzero(none_free):
+                target[i] = self._nearest_free(i, ctx)
         status = np.where(k_best == CENTRE, LOCAL_MINIMUM, EN_ROUTE)
         status = status.astype(np.int8)
         target, status = self.adjust_targets(ctx, target, status)
