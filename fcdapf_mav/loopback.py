@@ -6,11 +6,16 @@ or attack a real vehicle, so both refuse every other address with an error namin
 
 from __future__ import annotations
 
+import functools
 import ipaddress
 
 
+@functools.lru_cache(maxsize=256)
 def is_loopback(host: str) -> bool:
-    """Whether ``host`` is a loopback address (127.0.0.0/8, ::1) or ``localhost``."""
+    """Whether ``host`` is a loopback address (127.0.0.0/8, ::1) or ``localhost``.
+
+    Cached (bounded): the emulator asks it of every datagram it receives, and parsing an
+    address costs more than the rest of a datagram's bookkeeping."""
     if host == "localhost":
         return True
     try:

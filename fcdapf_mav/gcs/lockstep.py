@@ -5,13 +5,14 @@ hand time over by events, never by polling or wall-clock waits.
 the one thread that advances the emulator's manual clock. Time moves only when nothing in the
 ground station can act any more at the current instant:
 
-* every *party* (the runner's thread, each vehicle's worker, each link thread) waits: a worker
-  in :func:`~fcdapf_mav.gcs.clock.wait_until` (its predicate false, its deadline ahead), a link
-  thread in its ``select`` (its next heartbeat / check / stream slot ahead);
+* every *party* (the runner's thread, each vehicle's worker, the link hub's thread) waits: a
+  worker in :func:`~fcdapf_mav.gcs.clock.wait_until` (its predicate false, its deadline ahead),
+  the hub (:mod:`~fcdapf_mav.gcs.links.hub`) in its ``poll`` (every link's next heartbeat /
+  check / stream slot ahead), and no party has work handed to it that it has not taken;
 * every byte is where it was sent: each link has handled all the emulator sent it, and the
   emulator has read (and answered, in the same scheduler pass) all each link sent.
 
-Then, in this order, the driver wakes the link threads whose schedule is due, then the waits
+Then, in this order, the driver wakes the link hub when a schedule is due, then the waits
 whose predicate holds or whose deadline passed (each stage only once the previous one settled:
 a link's own re-send never races the runner's new setpoint), and when nobody is left to wake it
 advances the emulator to the next deadline (at most one emulator scheduler pass of ticks, which
@@ -131,6 +132,7 @@ class Party:
         "failed",
         "is_link",
         "name",
+        "pending",
         "predicate",
         "stop",
         "wake",
@@ -148,6 +150,9 @@ class Party:
         self.event = threading.Event()
         self.wake: Callable[[], None] | None = None
         self.is_link = is_link
+        self.pending = False
+        """Work was handed to it (:meth:`Lockstep.hand_over`) that it has not taken yet: it
+        counts as busy, whatever it is waiting in."""
 
 
 class Lockstep:
@@ -205,6 +210,17 @@ class Lockstep:
                 self._local.party = None
             self._cv.notify_all()
 
+    def hand_over(self, party: Party) -> None:
+        """Another thread gave ``party`` work (a link joined its hub): time does not move
+        until ``party`` calls :meth:`taken`, even if it is waiting right now."""
+        with self._cv:
+            party.pending = True
+
+    def taken(self, party: Party) -> None:
+        """``party`` has taken the work handed to it (see :meth:`hand_over`)."""
+        with self._cv:
+            party.pending = False
+
     def current(self) -> Party | None:
         """The calling thread's party (None: not a party)."""
         return getattr(self._local, "party", None)
@@ -231,7 +247,7 @@ class Lockstep:
         """Under the lock, a party just went idle: wake the driver if it can act now, i.e. if
         no other party is still busy (while one is, the driver would only look and wait again:
         three link threads going idle one after the other were three wake-ups per advance)."""
-        if not any(q.busy and not q.detached for q in self._parties):
+        if not any((q.busy or q.pending) and not q.detached for q in self._parties):
             self._cv.notify_all()
 
     def _pass_done(self) -> None:
@@ -375,7 +391,7 @@ class Lockstep:
 
     def _step(self) -> str:
         active = [p for p in self._parties if not p.detached]
-        busy = [p.name for p in active if p.busy]
+        busy = [p.name for p in active if p.busy or p.pending]
         if busy:
             return "busy: " + ", ".join(busy)
         if not self.world.io_settled(self._links):

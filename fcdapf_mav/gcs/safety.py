@@ -6,6 +6,7 @@ mix-up or a stale map never reaches a vehicle. All positions are map-frame NED m
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -26,6 +27,10 @@ class Geofence:
     def violation(self, pos_ned_m: np.ndarray) -> str:
         """'' if inside, else what is wrong."""
         n, e, d = (float(v) for v in pos_ned_m)
+        return self.violation_at(n, e, d)
+
+    def violation_at(self, n: float, e: float, d: float) -> str:
+        """:meth:`violation` of the point (``n``, ``e``, ``d``) m."""
         if not (self.north_min_m <= n <= self.north_max_m):
             return f"north {n:.2f} m outside [{self.north_min_m:g}, {self.north_max_m:g}]"
         if not (self.east_min_m <= e <= self.east_max_m):
@@ -50,18 +55,22 @@ class SetpointGuard:
     def check(self, pos_ned_m: np.ndarray) -> str:
         """'' if the position may be sent, else the reason it may not."""
         p = np.asarray(pos_ned_m, dtype=np.float64)
-        if p.shape != (3,) or not np.all(np.isfinite(p)):
+        if p.shape != (3,):
+            return f"position {p.tolist()} is not 3 finite numbers"
+        # math on three floats, not NumPy: every setpoint of every vehicle passes here
+        n, e, d = p.tolist()
+        if not (math.isfinite(n) and math.isfinite(e) and math.isfinite(d)):
             return f"position {p.tolist()} is not 3 finite numbers"
         if self.fence is not None:
-            why = self.fence.violation(p)
+            why = self.fence.violation_at(n, e, d)
             if why:
                 return f"outside the geofence ({why})"
         if self.signed_distance is not None:
-            d = np.asarray(self.signed_distance(p[:2]), dtype=np.float64).reshape(-1)
-            if d.size and float(d.min()) < self.margin_m:
-                j = int(np.argmin(d))
+            dist = np.asarray(self.signed_distance(p[:2]), dtype=np.float64).reshape(-1)
+            j = int(np.argmin(dist)) if dist.size else -1
+            if j >= 0 and dist[j] < self.margin_m:
                 return (
-                    f"inside known obstacle {j} (distance to its surface {d[j]:.2f} m < "
+                    f"inside known obstacle {j} (distance to its surface {dist[j]:.2f} m < "
                     f"margin {self.margin_m:g} m)"
                 )
         return ""

@@ -94,7 +94,8 @@ class VehicleState:
     @property
     def has_position(self) -> bool:
         """True once a LOCAL_POSITION_NED has arrived."""
-        return bool(np.all(np.isfinite(self.pos_ned_m)))
+        n, e, d = self.pos_ned_m  # math, not NumPy: read by every check of every tick
+        return math.isfinite(n) and math.isfinite(e) and math.isfinite(d)
 
     @property
     def link_quality(self) -> float:

@@ -161,7 +161,7 @@ class MavsdkLink(MavsdkTelemetry):
     # ----------------------------------------------------------------- lifecycle
     def start(self) -> None:
         """Open the transport, create MAVSDK on ``raw://`` and start the link thread."""
-        if self._thread is not None:
+        if self.serving:
             return
         _route_mavsdk_logs()
         dev = self.transport
@@ -176,7 +176,7 @@ class MavsdkLink(MavsdkTelemetry):
         except Exception as exc:
             self.stop()
             raise LinkError(f"MAVSDK could not start: {exc}", self.config.name) from exc
-        self._start_thread(f"mavsdk-{self.config.name}")
+        self._start_service(f"mavsdk-{self.config.name}")
         logger.info("%s: MAVSDK link on %s started", self.config.name, dev)
 
     def stop(self) -> None:
@@ -184,7 +184,7 @@ class MavsdkLink(MavsdkTelemetry):
         instance, close the transport; idempotent, and each step runs even if one fails."""
         self._streaming = False
         try:
-            self._stop_thread()
+            self._stop_service()
         finally:
             try:
                 subs, self._subs = self._subs, []

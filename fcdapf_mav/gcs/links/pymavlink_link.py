@@ -64,16 +64,16 @@ class PymavlinkLink(FlightWaits):
     # ----------------------------------------------------------------- lifecycle
     def start(self) -> None:
         """Open the connection and start the link thread."""
-        if self._thread is not None:
+        if self.serving:
             return
         dev = self.config.connection
         self.open()
-        self._start_thread(f"link-{self.config.name}")
+        self._start_service(f"link-{self.config.name}")
         logger.info("%s: link %s started", self.config.name, dev)
 
     def stop(self) -> None:
         """Stop the thread, close the connection; idempotent."""
-        self._stop_thread()
+        self._stop_service()
         self._close_transport()
 
     # ----------------------------------------------------------------- thread

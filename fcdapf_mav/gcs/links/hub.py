@@ -1,0 +1,242 @@
+"""One service thread for every link on one clock: :class:`LinkHub`.
+
+A link (:class:`~fcdapf_mav.gcs.links.transport.LinkThread`) has a schedule in its clock's
+time (GCS heartbeat, link-loss check, setpoint re-send) and a socket to read. The hub serves
+the schedules and the sockets of all the links that share a clock from one thread: one
+``poll`` over every link's socket, then each link whose data arrived or whose slot is due, in
+the order the links joined.
+
+Why one thread and not one per link: the ground station is one Python process, so its threads
+take turns on one interpreter lock. With 100 vehicles, 100 link threads woke for every datagram
+and queued for that lock behind each other and the planner; the setpoint stream's p99 interval
+was twice its period. One hub reads whatever arrived on any link in one wake-up.
+
+Which links share a hub follows their clock (:func:`join`): the built-in emulator's vehicles run
+on one clock and share one hub; external vehicles each run on their own vehicle clock
+(``FleetClock.vehicle_clock``), so each real autopilot keeps a thread of its own and one
+vehicle's silence or slow serial port delays no other.
+
+Under the lockstep clock (:mod:`fcdapf_mav.gcs.lockstep`) the hub is one party of the driver,
+woken through a socket pair when its earliest slot is due; a link that joins a waiting hub is
+handed to it (``Lockstep.hand_over``), so time cannot move before the hub has served it once.
+
+One link's fault stays its own: an exception in its schedule or its receive path is logged and
+that link rests :data:`ERROR_BACKOFF_WALL_S` (wall) before it is served again; the others go on.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import select
+import socket
+import threading
+import time
+from typing import TYPE_CHECKING, Any
+
+from fcdapf_mav.gcs.clock import Clock, wall_wait_s
+
+if TYPE_CHECKING:
+    from fcdapf_mav.gcs.links.transport import LinkThread
+
+logger = logging.getLogger(__name__)
+
+NO_FD_POLL_WALL_S = 0.002
+"""Transport without a file descriptor yet (TCP not connected): wall seconds between polls."""
+LINK_BACKSTOP_WALL_S = 1.0
+"""Lockstep: wall seconds a waiting hub sleeps at most without data or a wake-up."""
+WAIT_CAP_WALL_S = 0.02
+"""Longest wall wait between two looks at the schedules (the clock's rate may change)."""
+ERROR_BACKOFF_WALL_S = 0.05
+"""A link whose I/O or handling raised is served again after this many wall seconds."""
+_READ_EVENTS = select.POLLIN | select.POLLERR | select.POLLHUP
+
+_registry_lock = threading.Lock()
+_hubs: dict[int, LinkHub] = {}
+"""id(clock) -> the hub serving that clock's links (removed when its last link leaves)."""
+
+
+def join(link: LinkThread, name: str) -> LinkHub:
+    """Serve ``link`` from the hub of its clock, started for it if there is none; ``name``
+    names a new hub's thread (and its lockstep party)."""
+    with _registry_lock:
+        hub = _hubs.get(id(link.clock))
+        if hub is None:
+            hub = LinkHub(link.clock, name)
+            _hubs[id(link.clock)] = hub
+            hub.add(link)
+            hub.start()
+        else:
+            hub.add(link)
+    return hub
+
+
+class LinkHub:
+    """The thread that serves the links of one clock (module docstring)."""
+
+    def __init__(self, clock: Clock, name: str) -> None:
+        self.clock = clock
+        self.name = name
+        self._links: list[LinkThread] = []
+        self._resting: dict[int, float] = {}
+        """id(link) -> wall time (monotonic) its rest after an error ends."""
+        self._lock = threading.RLock()
+        """Held while the hub serves one link: :meth:`remove` returns only between two."""
+        self._stop = threading.Event()
+        self._wake_r, self._wake_w = socket.socketpair()
+        self._wake_r.setblocking(False)
+        self._wake_w.setblocking(False)
+        enter = getattr(clock, "enter", None)
+        # lockstep: the hub is a party, busy from before its thread starts until it waits
+        self._party: Any = enter(name, is_link=True) if enter is not None else None
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self._poller: Any = None
+        self._polled_fds: tuple[int, ...] = ()
+
+    # ----------------------------------------------------------------- membership
+    def start(self) -> None:
+        self._thread.start()
+
+    def add(self, link: LinkThread) -> None:
+        """Serve ``link`` from the next round on (at once: the hub is woken)."""
+        with self._lock:
+            self._links.append(link)
+        hand_over = getattr(self.clock, "hand_over", None)
+        if self._party is not None and hand_over is not None and self._thread.is_alive():
+            hand_over(self._party)
+        self.wake()
+
+    def remove(self, link: LinkThread) -> None:
+        """Stop serving ``link``; returns once the hub is not inside it. The last link out
+        stops the hub (a later link on the same clock starts a new one)."""
+        with _registry_lock:
+            with self._lock:
+                if link in self._links:
+                    self._links.remove(link)
+                self._resting.pop(id(link), None)
+                last = not self._links
+            if last and _hubs.get(id(self.clock)) is self:
+                del _hubs[id(self.clock)]
+        if last:
+            self._stop.set()
+            self.wake()
+            if self._thread is not threading.current_thread():
+                self._thread.join(timeout=2.0)
+            for sock in (self._wake_r, self._wake_w):
+                sock.close()
+
+    def wake(self) -> None:
+        """End the hub's wait (a slot is due, a link joined, or it stops)."""
+        try:
+            self._wake_w.send(b"\x00")
+        except OSError:  # a wake-up already pending, or closed while stopping
+            pass
+
+    @property
+    def links(self) -> list[LinkThread]:
+        """The links served, in the order they joined (a copy)."""
+        with self._lock:
+            return list(self._links)
+
+    # ----------------------------------------------------------------- the thread
+    def _run(self) -> None:
+        party = self._party
+        if party is not None:
+            self.clock.bind(party)  # type: ignore[attr-defined]
+        try:
+            self._serve()
+        finally:
+            if party is not None:
+                self.clock.leave(party)  # type: ignore[attr-defined]
+
+    def _serve(self) -> None:
+        clock = self.clock
+        party = self._party
+        link_wait = getattr(clock, "link_wait", None) if party is not None else None
+        taken = getattr(clock, "taken", None) if party is not None else None
+        while not self._stop.is_set():
+            with self._lock:
+                links = list(self._links)
+                if taken is not None:
+                    taken(party)  # every link handed over is in this round
+            now = clock.now_s()
+            due = math.inf
+            fds: dict[int, LinkThread] = {}
+            no_fd: list[LinkThread] = []
+            resting = False
+            wall = time.monotonic()
+            for link in links:
+                if self._resting.get(id(link), 0.0) > wall:
+                    resting = True
+                    continue
+                due = min(due, self._guarded(link, link._service, now, default=math.inf))
+                fd = link.link_fileno()
+                if fd is None:
+                    no_fd.append(link)
+                else:
+                    fds[fd] = link
+            ready = self._wait(fds, due, bool(no_fd) or resting, link_wait)
+            for fd in ready:
+                link = fds.get(fd)
+                if link is not None:
+                    self._guarded(link, link._receive)
+            for link in no_fd:
+                self._guarded(link, link._receive)
+
+    def _wait(
+        self, fds: dict[int, LinkThread], due: float, short: bool, link_wait: Any
+    ) -> list[int]:
+        """Block until a link's socket is readable, the hub is woken or ``due`` (the earliest
+        slot, clock time) comes; the readable link descriptors."""
+        poller = self._poller_for(tuple(fds))
+        if link_wait is not None:
+            # lockstep: no timeout but the backstop; data or the driver wakes it
+            events = link_wait(due, self.wake, lambda: poller.poll(LINK_BACKSTOP_WALL_S * 1000))
+        else:
+            wait = wall_wait_s(self.clock, due - self.clock.now_s(), cap_s=WAIT_CAP_WALL_S)
+            if short:
+                wait = min(wait, NO_FD_POLL_WALL_S)
+            events = poller.poll(wait * 1000.0)
+        ready = []
+        for fd, _ in events:
+            if fd == self._wake_r.fileno():
+                self._drain_wake()
+            else:
+                ready.append(fd)
+        return ready
+
+    def _poller_for(self, fds: tuple[int, ...]) -> Any:
+        """A ``poll`` object over ``fds`` and the wake-up socket (rebuilt when they change)."""
+        if self._poller is None or fds != self._polled_fds:
+            poller = select.poll()
+            poller.register(self._wake_r.fileno(), _READ_EVENTS)
+            for fd in fds:
+                poller.register(fd, _READ_EVENTS)
+            self._poller, self._polled_fds = poller, fds
+        return self._poller
+
+    def _drain_wake(self) -> None:
+        try:
+            while self._wake_r.recv(4096):
+                pass
+        except OSError:  # nothing left (non-blocking) or closed
+            pass
+
+    def _guarded(self, link: LinkThread, fn: Any, *args: Any, default: Any = None) -> Any:
+        """``fn(*args)`` for ``link`` under the hub's lock, if ``link`` is still served; an
+        exception is logged and rests that link (the other links go on)."""
+        with self._lock:
+            if link not in self._links:
+                return default
+            try:
+                return fn(*args)
+            except (OSError, ValueError) as exc:  # ValueError: a socket closed under us
+                if not link.stopping:
+                    logger.warning("%s: link I/O error: %s", link.config.name, exc)
+            except Exception:  # keep the link alive whatever one message does
+                logger.exception("%s: link thread error", link.config.name)
+            self._resting[id(link)] = time.monotonic() + ERROR_BACKOFF_WALL_S
+            return default
+
+
+__all__ = ["LinkHub", "join"]
