@@ -137,7 +137,7 @@ def position_target(
     mav: mavlink2.MAVLink,
     target: int,
     time_boot_ms: int,
-    local_ned_m: np.ndarray,
+    local_ned_m: np.ndarray | tuple[float, float, float],
     vel_ned_m_s: np.ndarray | None,
     yaw_rad: float,
 ) -> object:
@@ -145,7 +145,7 @@ def position_target(
     if vel_ned_m_s is None:
         mask, vel = TYPE_MASK_POSITION, (0.0, 0.0, 0.0)
     else:
-        mask, vel = TYPE_MASK_POSITION_VELOCITY, tuple(float(v) for v in vel_ned_m_s)
+        mask, vel = TYPE_MASK_POSITION_VELOCITY, tuple(np.asarray(vel_ned_m_s, float).tolist())
     yaw = 0.0
     if math.isnan(yaw_rad):
         mask |= TYPE_MASK_IGNORE_YAW

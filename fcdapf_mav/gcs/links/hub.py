@@ -47,6 +47,8 @@ LINK_BACKSTOP_WALL_S = 1.0
 """Lockstep: wall seconds a waiting hub sleeps at most without data or a wake-up."""
 WAIT_CAP_WALL_S = 0.02
 """Longest wall wait between two looks at the schedules (the clock's rate may change)."""
+DUE_SLACK_S = 1e-6
+"""A schedule slot this close (clock s) counts as due (the lockstep driver's tolerance)."""
 ERROR_BACKOFF_WALL_S = 0.05
 """A link whose I/O or handling raised is served again after this many wall seconds."""
 _READ_EVENTS = select.POLLIN | select.POLLERR | select.POLLHUP
@@ -160,6 +162,7 @@ class LinkHub:
                 if taken is not None:
                     taken(party)  # every link handed over is in this round
             now = clock.now_s()
+            reached = now + DUE_SLACK_S
             due = math.inf
             fds: dict[int, LinkThread] = {}
             no_fd: list[LinkThread] = []
@@ -169,19 +172,25 @@ class LinkHub:
                 if self._resting.get(id(link), 0.0) > wall:
                     resting = True
                     continue
-                due = min(due, self._guarded(link, link._service, now, default=math.inf))
+                link_due = link.due_s
+                if link_due <= reached:  # else nothing of its schedule is due: no call
+                    link_due = self._guarded(link, link._service, now, default=math.inf)
+                due = min(due, link_due)
                 fd = link.link_fileno()
                 if fd is None:
                     no_fd.append(link)
                 else:
                     fds[fd] = link
             ready = self._wait(fds, due, bool(no_fd) or resting, link_wait)
+            if not ready and not no_fd:
+                continue
+            now = clock.now_s()  # one reading for every link read in this round
             for fd in ready:
                 link = fds.get(fd)
                 if link is not None:
-                    self._guarded(link, link._receive)
+                    self._guarded(link, link._receive, now)
             for link in no_fd:
-                self._guarded(link, link._receive)
+                self._guarded(link, link._receive, now)
 
     def _wait(
         self, fds: dict[int, LinkThread], due: float, short: bool, link_wait: Any

@@ -141,8 +141,10 @@ class LinkIO:
             self._halt.clear()
 
     # ----------------------------------------------------------------- receive path
-    def _receive(self) -> list[Any]:
-        """Read what the transport has; log and handle each accepted message; return them."""
+    def _receive(self, now: float | None = None) -> list[Any]:
+        """Read what the transport has; log and handle each accepted message (at clock time
+        ``now``, default the clock's now: the hub reads its clock once for all the links it
+        serves in one round); return them."""
         t, rx = self._transport, self._receiver
         if t is None or rx is None:
             return []
@@ -152,16 +154,18 @@ class LinkIO:
             n_bytes += len(data)
             accepted.extend(rx.feed(address, data))
         try:
-            return self._handle_accepted(accepted)
+            return self._handle_accepted(accepted, now)
         finally:
             self.rx_bytes_handled += n_bytes
 
-    def _handle_accepted(self, accepted: list[Any]) -> list[Any]:
-        """Log and handle the messages one read accepted; return them."""
+    def _handle_accepted(self, accepted: list[Any], now: float | None = None) -> list[Any]:
+        """Log and handle the messages one read accepted (at clock time ``now``, default the
+        clock's now); return them."""
         if not accepted:
             return accepted
         rx = self._receiver
-        now = self.clock.now_s()
+        if now is None:
+            now = self.clock.now_s()
         silent_s = now - self._last_rx_s
         self._last_rx_s = now
         self._heard_again(now, silent_s)

@@ -64,13 +64,13 @@ class MavsdkTap(FlightWaits):
             acks = self._acks.get(command, [])[marks[1] :]
         return sent, acks
 
-    def _receive(self) -> list[Any]:
+    def _receive(self, now: float | None = None) -> list[Any]:
         # the tap first (LinkThread._receive): when MAVSDK returns a command's result, its
         # COMMAND_ACK is recorded. MAVSDK gets only the frames the receive path accepted.
         sdk = self._sdk
         if sdk is None:
             return []
-        accepted = super()._receive()
+        accepted = super()._receive(now)
         if accepted:
             sdk.pass_received_raw_bytes(b"".join(bytes(m.get_msgbuf()) for m in accepted))
         return accepted

@@ -109,8 +109,10 @@ class PymavlinkLink(FlightWaits):
         sp = self._setpoint
         if sp is None or self._sysid is None:
             return
-        off = np.array([self.frame_offset_ne_m[0], self.frame_offset_ne_m[1], 0.0])
-        local = np.asarray(sp.pos_ned_m, dtype=np.float64) - off
+        # the map-frame setpoint in the vehicle's local frame, in floats (the same float64
+        # arithmetic as with arrays, without three of them per setpoint)
+        n, e, d = (float(v) for v in sp.pos_ned_m)
+        local = (n - float(self.frame_offset_ne_m[0]), e - float(self.frame_offset_ne_m[1]), d)
         self._send(
             codec.position_target(
                 self._mav, self._sysid, int(now * 1000), local, sp.vel_ned_m_s, sp.yaw_rad

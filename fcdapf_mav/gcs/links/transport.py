@@ -19,6 +19,7 @@ import threading
 from fcdapf_mav.gcs.clock import Clock
 from fcdapf_mav.gcs.links import hub
 from fcdapf_mav.gcs.links.base import LinkConfig, Setpoint
+from fcdapf_mav.gcs.links.hub import DUE_SLACK_S
 from fcdapf_mav.gcs.links.link_io import LinkIO
 from fcdapf_mav.gcs.safety import SetpointGuard
 from fcdapf_mav.logs.tlog import TlogWriter
@@ -33,8 +34,6 @@ RESUME_AFTER_S = 0.5
 """A vehicle heard again after this much silence (vehicle s) gets the latest setpoint at once:
 its offboard timer has been running towards its limit (PX4 COM_OF_LOSS_T, 1 s). Shorter gaps
 are the stream's ordinary jitter and leave it alone."""
-DUE_SLACK_S = 1e-6
-"""A schedule slot this close (vehicle s) counts as due (the lockstep driver's tolerance)."""
 
 
 class LinkThread(LinkIO):
@@ -53,7 +52,10 @@ class LinkThread(LinkIO):
         super().__init__(config, clock, tlog)
         self.guard = guard or SetpointGuard()
         self._setpoint: Setpoint | None = None
-        self._streaming = False
+        self._stream_on = False
+        self.due_s = -math.inf
+        """When the next slot of this link's schedule is (clock s; ``_service`` sets it, and
+        anything that adds a slot makes it now): the hub calls ``_service`` only then."""
         self._sp_lock = threading.Lock()
         self._next_sp_s = -math.inf
         self.setpoints_sent = 0
@@ -100,6 +102,7 @@ class LinkThread(LinkIO):
         self._stop.clear()
         self._halt.clear()
         self._next_hb = self._next_check = None
+        self.due_s = -math.inf
         self._hub = hub.join(self, name)
 
     def _stop_service(self) -> None:
@@ -143,7 +146,19 @@ class LinkThread(LinkIO):
         if self._streaming and reached >= self._next_sp_s:
             self._stream_setpoint(now, pushed=False)
         due = min(self._next_hb, self._next_check)
-        return min(due, self._next_sp_s) if self._streaming else due
+        self.due_s = min(due, self._next_sp_s) if self._streaming else due
+        return self.due_s
+
+    @property
+    def _streaming(self) -> bool:
+        """Whether the schedule re-sends the latest setpoint (set by the backend's sequence)."""
+        return self._stream_on
+
+    @_streaming.setter
+    def _streaming(self, on: bool) -> None:
+        self._stream_on = on
+        if on:
+            self.due_s = -math.inf  # the stream's first slot may be due now
 
     # ----------------------------------------------------------------- setpoint stream
     def _stream_setpoint(self, now: float, pushed: bool) -> None:
@@ -152,6 +167,8 @@ class LinkThread(LinkIO):
             self._emit_setpoint(now)
             period = 1.0 / self.config.setpoint_hz
             self._next_sp_s = self._next_deadline(now, period, pushed)
+            if self._streaming:
+                self.due_s = min(self.due_s, self._next_sp_s)
 
     def set_setpoint(self, sp: Setpoint) -> str:
         """Replace the streamed setpoint unless the guard refuses it (then keep the old one).
@@ -175,5 +192,5 @@ class LinkThread(LinkIO):
 
     @property
     def streaming(self) -> bool:
-        """True while the link thread streams setpoints."""
-        return self._streaming
+        """True while the link's schedule streams setpoints."""
+        return self._stream_on
