@@ -54,6 +54,7 @@ from fcdapf_mav.gcs.failsafe import make_all_safe, make_safe
 from fcdapf_mav.gcs.fanout import for_each_vehicle
 from fcdapf_mav.gcs.interpreter import tuned_for_flight
 from fcdapf_mav.gcs.links.base import Setpoint, VehicleLink, make_link
+from fcdapf_mav.gcs.links.hub import burst
 from fcdapf_mav.gcs.links.wire import PortInUse
 from fcdapf_mav.gcs.lockstep import CommandLink, Lockstep, WallPace, align_positions
 from fcdapf_mav.gcs.mission import Mission
@@ -571,21 +572,24 @@ class Runner:
         self, sp: np.ndarray, vff: np.ndarray, yaw: np.ndarray, alt_m: float, act: np.ndarray
     ) -> list[tuple[int, np.ndarray]]:
         """Hand each vehicle still in the formation its setpoint; the ones the links took."""
-        pushed: list[tuple[int, np.ndarray]] = []
-        for i, link in enumerate(self.links):
-            if not act[i]:
-                continue  # dropped out: its own failsafe thread has it
-            target = np.array([sp[i, 0], sp[i, 1], -alt_m])
-            why = link.set_setpoint(
-                Setpoint(target, np.array([vff[i, 0], vff[i, 1], 0.0]), float(yaw[i]))
-            )
-            if why:
-                logger.warning(
-                    "%s: planner setpoint refused at the link edge: %s", link.config.name, why
+        targets = {
+            i: np.array([sp[i, 0], sp[i, 1], -alt_m]) for i in range(len(self.links)) if act[i]
+        }  # a vehicle that dropped out is its own failsafe thread's
+        with burst(self.links):  # one run of sends, no link hub round in between
+            why = {
+                i: self.links[i].set_setpoint(
+                    Setpoint(target, np.array([vff[i, 0], vff[i, 1], 0.0]), float(yaw[i]))
                 )
-            else:
-                pushed.append((i, target))
-        return pushed
+                for i, target in targets.items()
+            }
+        for i, reason in why.items():
+            if reason:
+                logger.warning(
+                    "%s: planner setpoint refused at the link edge: %s",
+                    self.links[i].config.name,
+                    reason,
+                )
+        return [(i, target) for i, target in targets.items() if not why[i]]
 
     def _traffic(self, now_s: float) -> dict[int, np.ndarray]:
         """Moving obstacles heard as ADSB_VEHICLE on any link: ICAO -> map NED position (3,)

@@ -183,6 +183,8 @@ class ScriptedVehicle:
         self.received: list[object] = []
         self.takeoff_alt_m = 2.5
         self.gcs_heartbeats = 0
+        self.sent = 0
+        """Frames sent to the ground station."""
         self.t0 = time.monotonic()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
@@ -203,6 +205,7 @@ class ScriptedVehicle:
     def _send(self, msg: object) -> None:
         if self.peer is not None:
             self.sock.sendto(msg.pack(self.mav), self.peer)
+            self.sent += 1
 
     def _run(self) -> None:
         next_hb = next_tm = 0.0

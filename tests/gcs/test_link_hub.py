@@ -105,3 +105,28 @@ def test_join_names_the_first_link_and_a_later_hub_starts_fresh(scripted):
         again.stop()
     with pytest.raises(KeyError):
         hub._hubs[id(clock)]
+
+
+def test_burst_holds_the_hub_until_the_sends_are_done(scripted):
+    """While a thread sends a burst (the runner's setpoints of one tick) the hub serves no
+    link; what arrived meanwhile is handled right after."""
+    clock = ScaledClock(1.0)
+    v = scripted(sysid=4).start()
+    link = _link(v, clock, "burst")
+    link.start()
+    try:
+        link.wait_heartbeat(2.0)
+        with hub.burst([link]):
+            before = link.state().heartbeats
+            sent = v.sent
+            end = time.monotonic() + 3.0
+            while v.sent < sent + 6 and time.monotonic() < end:
+                threading.Event().wait(0.01)  # the vehicle sends on (heartbeat at 10 Hz)
+            assert v.sent >= sent + 6, "the scripted vehicle sent nothing"
+            assert link.state().heartbeats == before, "the hub served the link in a burst"
+        end = time.monotonic() + 3.0
+        while link.state().heartbeats == before and time.monotonic() < end:
+            threading.Event().wait(0.01)
+        assert link.state().heartbeats > before, "what arrived in the burst was not handled"
+    finally:
+        link.stop()

@@ -32,6 +32,8 @@ import select
 import socket
 import threading
 import time
+from collections.abc import Iterable, Iterator
+from contextlib import ExitStack, contextmanager
 from typing import TYPE_CHECKING, Any
 
 from fcdapf_mav.gcs.clock import Clock, wall_wait_s
@@ -73,6 +75,22 @@ def join(link: LinkThread, name: str) -> LinkHub:
     return hub
 
 
+@contextmanager
+def burst(links: Iterable[Any]) -> Iterator[None]:
+    """Within the block the hubs of ``links`` serve nothing: what the caller sends to many
+    links at once (the runner's setpoints of one planning tick) goes out in one run.
+
+    Without it, each send gives the interpreter lock away while the socket call runs, the hub
+    takes it for a whole round (up to a switch interval, 5 ms), and the last vehicles of a tick
+    got their setpoint later by a varying amount: the jitter of the setpoint interval at 100
+    vehicles. The hubs are taken in one fixed order (no two callers can deadlock)."""
+    hubs = {id(h): h for link in links if (h := getattr(link, "hub", None)) is not None}
+    with ExitStack() as stack:
+        for key in sorted(hubs):
+            stack.enter_context(hubs[key].burst_lock)
+        yield
+
+
 class LinkHub:
     """The thread that serves the links of one clock (module docstring)."""
 
@@ -84,6 +102,9 @@ class LinkHub:
         """id(link) -> wall time (monotonic) its rest after an error ends."""
         self._lock = threading.RLock()
         """Held while the hub serves one link: :meth:`remove` returns only between two."""
+        self.burst_lock = threading.Lock()
+        """Held by the hub while it serves its links, and by :func:`burst` while a thread
+        sends to many of them."""
         self._stop = threading.Event()
         self._wake_r, self._wake_w = socket.socketpair()
         self._wake_r.setblocking(False)
@@ -161,36 +182,38 @@ class LinkHub:
                 links = list(self._links)
                 if taken is not None:
                     taken(party)  # every link handed over is in this round
-            now = clock.now_s()
-            reached = now + DUE_SLACK_S
-            due = math.inf
             fds: dict[int, LinkThread] = {}
             no_fd: list[LinkThread] = []
             resting = False
-            wall = time.monotonic()
-            for link in links:
-                if self._resting.get(id(link), 0.0) > wall:
-                    resting = True
-                    continue
-                link_due = link.due_s
-                if link_due <= reached:  # else nothing of its schedule is due: no call
-                    link_due = self._guarded(link, link._service, now, default=math.inf)
-                due = min(due, link_due)
-                fd = link.link_fileno()
-                if fd is None:
-                    no_fd.append(link)
-                else:
-                    fds[fd] = link
+            with self.burst_lock:
+                now = clock.now_s()
+                reached = now + DUE_SLACK_S
+                due = math.inf
+                wall = time.monotonic()
+                for link in links:
+                    if self._resting.get(id(link), 0.0) > wall:
+                        resting = True
+                        continue
+                    link_due = link.due_s
+                    if link_due <= reached:  # else nothing of its schedule is due: no call
+                        link_due = self._guarded(link, link._service, now, default=math.inf)
+                    due = min(due, link_due)
+                    fd = link.link_fileno()
+                    if fd is None:
+                        no_fd.append(link)
+                    else:
+                        fds[fd] = link
             ready = self._wait(fds, due, bool(no_fd) or resting, link_wait)
             if not ready and not no_fd:
                 continue
-            now = clock.now_s()  # one reading for every link read in this round
-            for fd in ready:
-                link = fds.get(fd)
-                if link is not None:
+            with self.burst_lock:
+                now = clock.now_s()  # one reading for every link read in this round
+                for fd in ready:
+                    link = fds.get(fd)
+                    if link is not None:
+                        self._guarded(link, link._receive, now)
+                for link in no_fd:
                     self._guarded(link, link._receive, now)
-            for link in no_fd:
-                self._guarded(link, link._receive, now)
 
     def _wait(
         self, fds: dict[int, LinkThread], due: float, short: bool, link_wait: Any
@@ -248,4 +271,4 @@ class LinkHub:
             return default
 
 
-__all__ = ["LinkHub", "join"]
+__all__ = ["LinkHub", "burst", "join"]

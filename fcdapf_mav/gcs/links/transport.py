@@ -114,6 +114,11 @@ class LinkThread(LinkIO):
             h.remove(self)
 
     @property
+    def hub(self) -> hub.LinkHub | None:
+        """The hub serving this link (None: not started, or stopped)."""
+        return self._hub
+
+    @property
     def serving(self) -> bool:
         """True while a hub serves this link (between ``start`` and ``stop``)."""
         return self._hub is not None
