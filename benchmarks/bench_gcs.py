@@ -30,6 +30,10 @@ emulator in the same process (what ``fcdapf-gcs --mission M --speedup K`` does).
    share of the ground station's and the emulator's process, links reported lost, formed.
    ``--many`` runs this section alone (about 5 minutes), printing its table.
 
+``--baseline REV`` measures sections 4 (the driven runs) and 6 of the package at git revision
+REV too, in the same run (``pages.measure_at_revision``), and the page shows them beside the
+present figures.
+
 This script measures; the page and its headline rows are written from the numbers by
 ``benchmarks/gcs_page.py``.
 """
@@ -49,7 +53,15 @@ from typing import Any
 
 import numpy as np
 from gcs_page import lockstep_markdown, many_markdown, markdown, paced_markdown
-from pages import argv, command_line, machine_facts, write_page
+from pages import (
+    add_baseline_arguments,
+    argv,
+    command_line,
+    machine_facts,
+    measure_at_revision,
+    revision_name,
+    write_page,
+)
 
 from fcdapf_mav.gcs.mission import Mission, load_mission, parse_mission
 from fcdapf_mav.gcs.offline_twin import fly_offline_twin
@@ -282,6 +294,7 @@ def main() -> int:
         action="store_true",
         help="only section 6 (30 and 100 vehicles in real time); not with --write",
     )
+    add_baseline_arguments(ap)
     args = ap.parse_args()
     if args.many and args.write:
         ap.error("--many measures one section: --write writes the whole page")
@@ -291,6 +304,21 @@ def main() -> int:
     tmp = Path(tempfile.mkdtemp(prefix="bench_gcs_"))
     exp1 = load_mission(MISSIONS / "v_formation.yaml")
     results: dict[str, Any] = {"machine": facts}
+    if args.json_out:  # what --baseline runs at another revision: sections 4 (driven) and 6
+        driven = [
+            lockstep_wall(exp1, False, tmp / f"base_driven_{k}") for k in range(args.lockstep_runs)
+        ]
+        out = {"lockstep_driven": driven, "many": many_vehicles(tmp)}
+        Path(args.json_out).write_text(json.dumps(out, default=float) + "\n")
+        return 0
+    baseline = None
+    if args.baseline:
+        print(f"baseline: the package at {args.baseline}", flush=True)
+        baseline = measure_at_revision(
+            args.baseline, "bench_gcs.py", ["--lockstep-runs", str(args.lockstep_runs)]
+        )
+        baseline["rev"] = revision_name(args.baseline)
+        results["baseline"] = baseline
     if args.many:
         results["many"] = many_vehicles(tmp)
         print(many_markdown(results["many"])[0])
@@ -352,9 +380,9 @@ def main() -> int:
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1, default=float) + "\n")
     text, heads = markdown(stream, ladder, ttf, facts, command_line("bench_gcs.py", argv()))
-    wall_text, wall_heads = lockstep_markdown(wall)
+    wall_text, wall_heads = lockstep_markdown(wall, baseline)
     paced_text, paced_heads = paced_markdown(runs, ladder)
-    many_text, many_heads = many_markdown(results["many"])
+    many_text, many_heads = many_markdown(results["many"], baseline)
     text += wall_text + paced_text + many_text
     heads = many_heads + wall_heads + paced_heads + heads
     print(text)

@@ -131,8 +131,21 @@ def markdown(
     return "\n".join(lines) + "\n", heads
 
 
-def lockstep_markdown(wall: dict[str, Any]) -> tuple[str, list[tuple[str, str, str]]]:
-    """Section 4 and its headline row."""
+def _many_head(r: dict[str, Any]) -> str:
+    iv = r.get("interval_vehicle_ms", {})
+    return (
+        f"setpoint p50 / p99 {fmt(iv.get('p50'))} / {fmt(iv.get('p99'))} ms (worst vehicle "
+        f"{fmt(r.get('worst_vehicle_p99_ms'))}), plan rate {fmt(r.get('plan_hz'))} Hz, "
+        f"vehicle/wall {fmt(r['speed_ratio'], 2)}, GCS CPU share {fmt(r['gcs_cpu_share'], 2)}, "
+        f"links lost {r['links_lost']}"
+    )
+
+
+def lockstep_markdown(
+    wall: dict[str, Any], baseline: dict[str, Any] | None = None
+) -> tuple[str, list[tuple[str, str, str]]]:
+    """Section 4 and its headline row (``baseline``: the same driven runs at another revision,
+    from ``--baseline``)."""
     lines = [
         "",
         "## Lockstep wall time (`fcdapf-gcs --mission missions/v_formation.yaml --speedup max`)",
@@ -149,8 +162,11 @@ def lockstep_markdown(wall: dict[str, Any]) -> tuple[str, list[tuple[str, str, s
         "| run speed-up | first formed (s) | min separation (m) |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
-    for kind in ("paced", "driven"):
-        for k, r in enumerate(wall[kind]):
+    runs = [("paced", wall["paced"]), ("driven", wall["driven"])]
+    if baseline is not None:
+        runs.append((f"driven at {baseline['rev']}", baseline["lockstep_driven"]))
+    for kind, rows in runs:
+        for k, r in enumerate(rows):
             lines.append(
                 f"| {kind} | {k + 1} | {fmt(r['vehicle_s'])} | {fmt(r['flight_wall_s'], 2)} | "
                 f"{fmt(r['vehicle_s'] / r['flight_wall_s'], 1)}x | {fmt(r['run_wall_s'], 2)} | "
@@ -169,13 +185,23 @@ def lockstep_markdown(wall: dict[str, Any]) -> tuple[str, list[tuple[str, str, s
     heads: list[tuple[str, str, str]] = []
     if driven and wall["paced"]:
         best = min(driven, key=lambda r: r["flight_wall_s"])
+        med = _median_run(driven)
         base = wall["paced"][0]
+        was = ""
+        if baseline is not None and baseline["lockstep_driven"]:
+            b = _median_run(baseline["lockstep_driven"])
+            was = (
+                f"; median at {baseline['rev']} in the same run {fmt(b['flight_wall_s'], 2)} s "
+                f"({fmt(b['vehicle_s'] / b['flight_wall_s'], 1)}x)"
+            )
         heads.append(
             (
                 "`v_formation` at `--speedup max` (lockstep, deterministic)",
                 f"flight **{fmt(best['flight_wall_s'], 2)} s** wall for "
                 f"{fmt(best['vehicle_s'])} s ({fmt(best['vehicle_s'] / best['flight_wall_s'], 1)}"
-                f"x), whole run {fmt(best['run_wall_s'], 2)} s; paced baseline "
+                f"x; median of {len(driven)} {fmt(med['flight_wall_s'], 2)} s, "
+                f"{fmt(med['vehicle_s'] / med['flight_wall_s'], 1)}x), whole run "
+                f"{fmt(best['run_wall_s'], 2)} s{was}; paced baseline "
                 f"{fmt(base['flight_wall_s'], 1)} s ("
                 f"{fmt(base['vehicle_s'] / base['flight_wall_s'], 2)}x)",
                 ">= 30x",
@@ -243,24 +269,34 @@ def paced_markdown(
     return "\n".join(lines) + "\n", heads
 
 
-def many_markdown(many: dict[str, Any]) -> tuple[str, list[tuple[str, str, str]]]:
+def _median_run(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """The run of median flight wall time (the lower middle one of an even count)."""
+    ordered = sorted(runs, key=lambda r: r["flight_wall_s"])
+    return ordered[(len(ordered) - 1) // 2]
+
+
+def many_markdown(
+    many: dict[str, Any], baseline: dict[str, Any] | None = None
+) -> tuple[str, list[tuple[str, str, str]]]:
     """Section 6: many vehicles in real time, the emulator in the ground station's process (the
-    baseline) or in its own."""
+    baseline) or in its own; ``baseline``: the same runs at another revision (``--baseline``),
+    one row each below."""
     lines = [
         "",
         "## Many vehicles in real time (`--wall-clock`, speedup 1)",
         "",
         "`fcdapf-gcs --mission M --wall-clock [--emulator-process]`: the emulator on its own",
         "clock, as real vehicles; the ground station must keep up. *In its own process*: the",
-        "emulator as a child process (`--emulator-process`), so the ground station's 100 link",
-        "threads and planner no longer share one interpreter lock with the physics and the",
-        "telemetry encoding. Setpoint intervals in vehicle time, all vehicles pooled from 0.5 s",
-        "after the planning start, and the worst vehicle's own p99 (target <= 75 ms, nominal",
-        "50 ms). Processor share: processor seconds / wall seconds of the process (1.0 = one",
-        "core). *Links lost*: vehicles whose link the ground station reported lost at least once.",
-        "*Plan rate*: planning ticks per vehicle second (the mission asks 20 Hz; a runner late",
-        "for a tick skips it, the links re-send the latest setpoint meanwhile).",
-        "`v_formation_100` asks only for the telemetry it reads (`rates.telemetry_hz`) and boots",
+        "emulator as a child process (`--emulator-process`), so the ground station's links",
+        "(served by one thread, `gcs/links/hub.py`) and planner no longer share one interpreter",
+        "lock with the physics and the telemetry encoding. Setpoint intervals in vehicle time,",
+        "all vehicles pooled from 0.5 s after the planning start, and the worst vehicle's own",
+        "p99 (target <= 75 ms, nominal 50 ms). Processor share: processor seconds / wall",
+        "seconds of the process (1.0 = one core). *Links lost*: vehicles whose link the ground",
+        "station reported lost at least once. *Plan rate*: planning ticks per vehicle second",
+        "(the mission asks 20 Hz; a runner late for a tick skips it, the links re-send the",
+        "latest setpoint meanwhile). `v_formation_100` asks only for the telemetry it reads",
+        "(`rates.telemetry_hz`) and boots",
         "the emulated vehicles at those rates (`emulator.streams: mission`).",
         "",
         "| run | p50 (ms) | p99 (ms) | max (ms) | worst vehicle p99 (ms) | vehicle/wall "
@@ -268,7 +304,10 @@ def many_markdown(many: dict[str, Any]) -> tuple[str, list[tuple[str, str, str]]
         "| load after |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for label, r in many.items():
+    rows = list(many.items())
+    if baseline is not None:
+        rows += [(f"{label}, at {baseline['rev']}", r) for label, r in baseline["many"].items()]
+    for label, r in rows:
         iv = r.get("interval_vehicle_ms", {})
         lines.append(
             f"| {label} | {fmt(iv.get('p50'))} | {fmt(iv.get('p99'))} | {fmt(iv.get('max'))} "
@@ -278,16 +317,17 @@ def many_markdown(many: dict[str, Any]) -> tuple[str, list[tuple[str, str, str]]
             f"| {r['links_lost']} / {r['vehicles']} | {formed(r)} | {fmt(r['load_after'])} |"
         )
     heads = []
-    for r in many.values():
+    base_many = {} if baseline is None else baseline["many"]
+    for label, r in many.items():
         if r["vehicles"] >= 100:
-            iv = r.get("interval_vehicle_ms", {})
+            text = _many_head(r)
+            if label in base_many:
+                text += f" (at {baseline['rev']}: {_many_head(base_many[label])})"
             heads.append(
                 (
                     f"{r['vehicles']} vehicles in real time, emulator in its own process",
-                    f"setpoint p50 / p99 {fmt(iv.get('p50'))} / {fmt(iv.get('p99'))} ms, "
-                    f"vehicle/wall {fmt(r['speed_ratio'], 2)}, GCS CPU share "
-                    f"{fmt(r['gcs_cpu_share'], 2)}, links lost {r['links_lost']}",
-                    "p99 <= 75 ms, ratio >= 0.99, none lost",
+                    text,
+                    "p99 <= 75 ms (each vehicle), ratio >= 0.99, none lost",
                 )
             )
     return "\n".join(lines) + "\n", heads
