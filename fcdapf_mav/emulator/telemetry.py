@@ -389,9 +389,6 @@ class StreamTable:
     """The streams with a rate, in STREAMS order: ``due`` runs every tick and skips the rest."""
     due_needs_status: bool = False
     """Whether a stream of the last ``due`` list reads status fields (``StreamDef.status``)."""
-    _next_s: float = -math.inf
-    """The earliest next send time of the active streams: ``due`` before it is one comparison
-    (most ticks send nothing on a link whose fastest stream is slower than the tick)."""
 
     def __post_init__(self) -> None:
         for d in STREAMS:
@@ -417,7 +414,6 @@ class StreamTable:
         if now_s is not None:
             s.next_due_s = now_s
         self._active = [x for x in self._streams.values() if x.interval_s > 0.0]
-        self._next_s = -math.inf
         return None
 
     def interval_us(self, name: str) -> int:
@@ -428,12 +424,9 @@ class StreamTable:
     def due(self, t_s: float) -> list[_Stream]:
         """Streams to send at tick time ``t_s`` (their next due time is advanced); sets
         :attr:`due_needs_status`."""
-        reached = t_s + 1e-9
-        if reached < self._next_s:
-            self.due_needs_status = False
-            return []
         out = []
         status = False
+        reached = t_s + 1e-9
         for s in self._active:
             if reached < s.next_due_s:
                 continue
@@ -444,7 +437,6 @@ class StreamTable:
             if s.next_due_s <= reached:
                 s.next_due_s = t_s + iv
         self.due_needs_status = status
-        self._next_s = min((s.next_due_s for s in self._active), default=math.inf)
         return out
 
     def streams(self) -> dict[str, _Stream]:
