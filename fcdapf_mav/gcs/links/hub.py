@@ -96,7 +96,6 @@ class LinkHub:
 
     def __init__(self, clock: Clock, name: str) -> None:
         self.clock = clock
-        self.name = name
         self._links: list[LinkThread] = []
         self._resting: dict[int, float] = {}
         """id(link) -> wall time (monotonic) its rest after an error ends."""

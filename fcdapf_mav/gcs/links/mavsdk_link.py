@@ -6,7 +6,7 @@ and the two messages it has no plugin call for, STATUSTEXT and the GCS heartbeat
 (``mavlink_direct``). The vehicle state comes from the telemetry plugin: position and velocity
 NED, global position, armed, flight mode, landed state, battery, health and GPS.
 
-The transport is ours. MAVSDK gets a ``raw://`` connection, and a thread per link moves the bytes
+The transport is ours. MAVSDK gets a ``raw://`` connection, and the link's hub moves the bytes
 between it and a pymavlink transport (``udpin:``, ``udpout:``, ``tcp:``, serial: the same
 endpoints as the pymavlink backend; MAVSDK URLs such as ``udpin://H:P`` are accepted too). That
 tap is the only way to see everything MAVSDK sends and receives. MAVSDK's forwarding mirrors only
@@ -20,8 +20,8 @@ broadcast traffic, never its commands, their acks or its setpoints. The tap give
   nothing else of the vehicle state. MAVSDK's position report has no timestamp, so its
   ``time_boot_ms`` (the runner's lockstep handshake) is the tap's for the same float32 values.
 
-Threads: the link thread receives (tap first, then MAVSDK), re-sends the latest setpoint
-through the offboard plugin when none went out for a stream period (``setpoint_hz``; 1.25
+Threads: the link's hub (:mod:`.hub`) receives (tap first, then MAVSDK), re-sends the latest
+setpoint through the offboard plugin when none went out for a stream period (``setpoint_hz``; 1.25
 periods after one the planner pushed, which goes out at once), and sends a GCS heartbeat at
 ``heartbeat_hz``, all in vehicle time. MAVSDK's own 20 Hz setpoint re-send and 1 Hz heartbeat
 run on wall time, so at speedup K they reach the vehicle at 20/K and 1/K Hz; the link's
@@ -41,7 +41,7 @@ module (MAVSDK's lifecycle, discovery, the commands and the offboard stream).
 
 Remaining wall-time limits: MAVSDK waits 0.5 s (wall) per command attempt and 3 s for the OFFBOARD
 heartbeat after ``offboard.start()``, and it declares a system lost after 3 s without a heartbeat.
-Under a speedup these windows only get longer in vehicle time. The limit is CPU: the link thread
+Under a speedup these windows only get longer in vehicle time. The limit is CPU: the link's hub
 handles K times the packet rate and calls the offboard plugin ``setpoint_hz * K`` times per wall
 second. See docs/ground-station.md, "MAVSDK backend".
 """
@@ -160,7 +160,7 @@ class MavsdkLink(MavsdkTelemetry):
 
     # ----------------------------------------------------------------- lifecycle
     def start(self) -> None:
-        """Open the transport, create MAVSDK on ``raw://`` and start the link thread."""
+        """Open the transport, create MAVSDK on ``raw://`` and join the link hub of its clock."""
         if self.serving:
             return
         _route_mavsdk_logs()
@@ -180,7 +180,7 @@ class MavsdkLink(MavsdkTelemetry):
         logger.info("%s: MAVSDK link on %s started", self.config.name, dev)
 
     def stop(self) -> None:
-        """Stop the stream and the thread, release every MAVSDK subscription, plugin and the
+        """Stop the stream, leave the hub, release every MAVSDK subscription, plugin and the
         instance, close the transport; idempotent, and each step runs even if one fails."""
         self._streaming = False
         try:

@@ -1,11 +1,12 @@
-"""The pymavlink backend: one thread per vehicle owns its connection, heartbeat and stream.
+"""The pymavlink backend: a vehicle's connection, heartbeat and setpoint stream over pymavlink.
 
 pymavlink encodes and decodes (our own MAVLink 2 instances, signing included); the transport and
 the receive path are the link's own (:mod:`.wire`, :mod:`.receiver`), so every accepted packet in
 either direction is also written to the ``.tlog`` and strangers never reach the vehicle state.
-The link thread receives, folds telemetry into the state, answers
-waiters, sends the 1 Hz GCS heartbeat and streams the latest setpoint at ``setpoint_hz``: planning
-work in another thread can delay it by at most a GIL switch, never stall it. Commands are sent
+The link's hub (:mod:`.hub`, one thread for the links of one clock) receives, folds telemetry into
+the state, answers waiters, sends the 1 Hz GCS heartbeat and streams the latest setpoint at
+``setpoint_hz``: planning work in another thread can delay it by at most a GIL switch, never
+stall it. Commands are sent
 from the caller's thread under a lock and retried until acknowledged.
 """
 
@@ -63,7 +64,7 @@ class PymavlinkLink(FlightWaits):
 
     # ----------------------------------------------------------------- lifecycle
     def start(self) -> None:
-        """Open the connection and start the link thread."""
+        """Open the connection and join the link hub of its clock."""
         if self.serving:
             return
         dev = self.config.connection
@@ -72,11 +73,11 @@ class PymavlinkLink(FlightWaits):
         logger.info("%s: link %s started", self.config.name, dev)
 
     def stop(self) -> None:
-        """Stop the thread, close the connection; idempotent."""
+        """Leave the hub, close the connection; idempotent."""
         self._stop_service()
         self._close_transport()
 
-    # ----------------------------------------------------------------- thread
+    # ----------------------------------------------------------------- served by the hub
     def _send_heartbeat(self) -> None:
         self._send(codec.gcs_heartbeat(self._mav))
 
