@@ -206,13 +206,9 @@ class GridPotentialPlanner(PotentialTerms, ABC):
         )
         desired_bearing = np.where(np.isnan(desired_bearing), self._psi, desired_bearing)
         err = wrap_angle(desired_bearing - self._psi)
-        clearance = self._clearance(ctx, unit_from_bearing(desired_bearing))
-        speed_frac, turn = self.surface.lookup(ctx.dist_goal, clearance, err)
+        toward = unit_from_bearing(desired_bearing)
+        speed, turn = self.commanded_speed(ctx, toward, self._clearance(ctx, toward), err)
         psi = wrap_angle(self._psi + turn)
-        reaction = norm(vel) * p.planner_period_s
-        room = np.maximum(np.minimum(clearance - reaction, ctx.dist_goal), 0.0)
-        brake = np.sqrt(2.0 * p.brake_accel_m_s2 * room)
-        speed = np.minimum(clamp(speed_frac, 0.0, 1.0) * p.cruise_speed_m_s, brake)
         speed = np.where(status == ESCAPING, np.minimum(speed, p.escape_speed_m_s), speed)
         step = (speed * p.planner_period_s)[:, None]
         sp = pos + step * unit_from_bearing(psi)
@@ -237,9 +233,7 @@ class GridPotentialPlanner(PotentialTerms, ABC):
 
         goal_clear = self._moving_clearance(self.goals_ne_m, ctx) > p.moving_capture_margin_m
         capture = (ctx.dist_goal <= p.capture_radius_m) & goal_clear
-        sp[capture] = self.goals_ne_m[capture]
-        vff[capture] = 0.0
-        speed = np.where(capture, 0.0, speed)
+        speed = self.capture_setpoints(ctx, capture, speed, sp, vff)
         status[capture] = AT_GOAL
 
         safe_sp, overridden = enforce_safe_setpoints(
@@ -351,7 +345,9 @@ class GridPotentialPlanner(PotentialTerms, ABC):
         d = d - self.moving_radii_infl_m
         return np.where(ctx.moving_visible, d, np.inf).min(axis=1)
 
-    def _clearance(self, ctx: TickContext, direction: np.ndarray) -> np.ndarray:
+    def _clearance(
+        self, ctx: TickContext, direction: np.ndarray, static: bool = True
+    ) -> np.ndarray:
         """Fuzzy clearance input ``(N,)`` (m) for vehicles about to move along ``direction (N, 2)``.
 
         The distance to the nearest known inflated static obstacle, visible inflated moving obstacle
@@ -360,11 +356,11 @@ class GridPotentialPlanner(PotentialTerms, ABC):
         after that step (moving things advanced at their velocities, the step flown at cruise
         speed). Things beside or behind do not slow the vehicle, so it flees a moving obstacle at
         full speed instead of braking in front of it, and flies along a wall; 1e9 if nothing is
-        approached.
+        approached. ``static=False`` leaves the static obstacles out.
         """
         p = self.params
         probe = ctx.pos + _PROBE_M * direction
-        if len(self.world.static):
+        if static and len(self.world.static):
             sd0, sd1 = self.world.static.signed_distance(np.stack([ctx.pos, probe]))
         else:
             sd0 = sd1 = np.zeros((self.n, 0))
@@ -408,6 +404,47 @@ class GridPotentialPlanner(PotentialTerms, ABC):
             if np.all(lo == 0) and np.all(hi == grid.shape):
                 return ctx.pos[i].copy()
             radius = radius * 2 + 1
+
+    def commanded_speed(
+        self,
+        ctx: TickContext,
+        direction: np.ndarray,
+        clearance_m: np.ndarray,
+        heading_error_rad: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Hook: ``(speed_m_s (N,), turn_rad (N,))`` toward the chosen cell, which lies along the
+        unit vectors ``direction (N, 2)``; ``clearance_m`` is :meth:`_clearance` along them.
+
+        Default (the paper's fuzzy navigation, step 4 of the module doc): the fuzzy speed fraction
+        of distance to goal, approached clearance and heading error times the cruise speed, capped
+        at ``sqrt(2 a d)`` (``brake_accel_m_s2``; ``d`` = the clearance less one period of flight
+        at the current speed, or the distance to goal if smaller), and the fuzzy heading correction.
+        """
+        p = self.params
+        speed_frac, turn = self.surface.lookup(ctx.dist_goal, clearance_m, heading_error_rad)
+        reaction = norm(ctx.vel) * p.planner_period_s
+        room = np.maximum(np.minimum(clearance_m - reaction, ctx.dist_goal), 0.0)
+        brake = np.sqrt(2.0 * p.brake_accel_m_s2 * room)
+        return np.minimum(clamp(speed_frac, 0.0, 1.0) * p.cruise_speed_m_s, brake), turn
+
+    def capture_setpoints(
+        self,
+        ctx: TickContext,
+        capture: np.ndarray,
+        speed_m_s: np.ndarray,
+        setpoint_ne_m: np.ndarray,
+        vel_ff_ne_m_s: np.ndarray,
+    ) -> np.ndarray:
+        """Hook: set the setpoints ``(N, 2)`` and velocity feed-forwards ``(N, 2)`` (in place) of
+        the vehicles ``capture (N,)`` that are within the capture radius of their goal; returns
+        the commanded speeds ``(N,)``.
+
+        Default: the goal itself, no feed-forward, speed 0 (the position loop brings the vehicle
+        in).
+        """
+        setpoint_ne_m[capture] = self.goals_ne_m[capture]
+        vel_ff_ne_m_s[capture] = 0.0
+        return np.where(capture, 0.0, speed_m_s)
 
     @abstractmethod
     def window_potential(self, ctx: TickContext) -> np.ndarray:
