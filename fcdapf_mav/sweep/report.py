@@ -460,9 +460,9 @@ def _figures(runs: Runs, fig_dir: Path) -> dict[str, Path]:
     return paths
 
 
-def _geo_shortfall(runs: Runs) -> list[str]:
-    """What stands between ``fcdapf_geo`` and the quality target (median ratio <= 1.10, no
-    collisions, success >= 99 %)."""
+def _geo_quality(runs: Runs) -> list[str]:
+    """``fcdapf_geo`` on point masses against the planner-quality target (issue 11: success >= 99
+    %, median ratio <= 1.10, no run with a collision), and what is left."""
     m = runs.select("point_mass", "fcdapf_geo")
     if not m.any():
         return []
@@ -470,16 +470,28 @@ def _geo_shortfall(runs: Runs) -> list[str]:
     ratio = runs["ratio"][m]
     formed = runs["formed"][m]
     n = int(m.sum())
+    success = float(np.mean(runs["success"][m]))
+    median = _quantile(np.where(formed, ratio, np.inf), 0.5)
+    collided = int(np.sum(modes == "collision"))
     parts = [f"{md} {int(np.sum(modes == md))}" for md in MODES]
     worst = np.argsort(-np.where(formed, ratio, np.inf))[:5]
     ids = [f"{runs['scenario_id'][m][k]}" for k in worst]
     moving = runs["n_moving"][m] > 0
     med_static = float(np.median(ratio[formed & ~moving])) if np.any(formed & ~moving) else math.nan
     med_moving = float(np.median(ratio[formed & moving])) if np.any(formed & moving) else math.nan
+
+    def verdict(ok: bool) -> str:
+        return "met" if ok else "not met"
+
     return [
-        f"`fcdapf_geo` on point masses: {n} runs, failures {', '.join(parts)}; median ratio "
-        f"{_fmt(_quantile(np.where(formed, ratio, np.inf), 0.5))} (target 1.10), without moving "
-        f"obstacles {_fmt(med_static)}, with {_fmt(med_moving)}. Worst scenarios (print one with "
+        "| what | `fcdapf_geo`, point masses | target | |",
+        "|---|---|---|---|",
+        f"| success | {100 * success:.2f} % | >= 99 % | {verdict(success >= 0.99)} |",
+        f"| median ratio to the bound | {_fmt(median)} | <= 1.10 | {verdict(median <= 1.10)} |",
+        f"| runs with a collision | {collided} | 0 | {verdict(collided == 0)} |",
+        "",
+        f"{n} runs; failures {', '.join(parts)}; median ratio without moving obstacles "
+        f"{_fmt(med_static)}, with {_fmt(med_moving)}. Worst scenarios (print one with "
         f"`fcdapf-sweep scenario SPEC INDEX`): {', '.join(ids)}.",
     ]
 
@@ -543,9 +555,9 @@ def write_report(out_dir: str | Path, doc: str | Path, fig_dir: str | Path | Non
         "",
         *claims(runs),
         "",
-        "## Toward the planner-quality target",
+        "## The planner-quality target",
         "",
-        *_geo_shortfall(runs),
+        *_geo_quality(runs),
         "",
         "## How this page is made",
         "",

@@ -18,17 +18,20 @@ Pipeline of one tick (vectorised over vehicles; cost independent of the map size
 4. *Fuzzy navigation* (``fuzzy.py``): distance to goal, clearance and heading error to the chosen
    cell give the speed (the paper's reference grid spacing) and the heading correction. The speed is
    also capped at ``sqrt(2 a d)`` (``brake_accel_m_s2``, ``d`` = clearance less one period of
-   flight, or distance to goal) so the vehicle can always stop before an obstacle.
+   flight, or distance to goal) so the vehicle can always stop before an obstacle (hook
+   :meth:`GridPotentialPlanner.commanded_speed`).
 5. *Setpoint*: next position = position + speed * period along the commanded heading, velocity
    feed-forward = speed along it, yaw = that heading. If the smoothed heading would put the setpoint
    in a blocked cell, the heading snaps to the chosen cell's direction (and if the vehicle has
    drifted into a mixed cell so that even that step stays blocked, the setpoint is the chosen cell's
-   centre). Within ``capture_radius_m`` of its goal the vehicle is sent to the goal itself.
+   centre). Within ``capture_radius_m`` of its goal the vehicle is sent to the goal itself (hook
+   :meth:`GridPotentialPlanner.capture_setpoints`).
 6. *Safety* (``safety.py``): the final check that no setpoint is off the map, in a known occupied
    cell or inside a moving obstacle.
 
 Adding a method: subclass :class:`GridPotentialPlanner`, set ``name``, implement
-``window_potential`` (and optionally ``adjust_targets`` / ``on_known_map_changed``), and decorate
+``window_potential`` (and optionally ``adjust_targets``, ``commanded_speed``,
+``capture_setpoints``, ``on_known_map_changed``), and decorate
 the class with ``@register`` (see ``registry.py``); ``fcd.py`` is the smallest example.
 """
 
