@@ -45,7 +45,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from fcdapf_mav.planner import kernels
 from fcdapf_mav.planner.algorithms.base import GridPotentialPlanner
 from fcdapf_mav.planner.algorithms.contract import EN_ROUTE
 from fcdapf_mav.planner.algorithms.registry import register
@@ -106,6 +105,11 @@ class FCDAPFGeo(GridPotentialPlanner):
         self._still_t = np.nan
         self._routed_around = np.zeros((self.n, self.n), dtype=bool)
         self._leaving = np.zeros(self.n, dtype=bool)
+        p = self.params
+        # the free distance ahead looks as far as a stop from cruise speed, plus two periods
+        self._ray_reach_m = p.cruise_speed_m_s**2 / (2.0 * p.brake_accel_m_s2) + (
+            2.0 * p.cruise_speed_m_s * p.planner_period_s
+        )
         self._refresh(np.ones(self.n, dtype=bool))
 
     def on_known_map_changed(self, changed: np.ndarray) -> None:
@@ -201,26 +205,14 @@ class FCDAPFGeo(GridPotentialPlanner):
         rows = np.arange(self.n)[:, None]
         still = norm(ctx.vel) < STILL_SPEED_M_S
         drop = self._routed_around[rows, ctx.nb] & still[ctx.nb]
-        return kernels.window_repulsion(
-            ctx.nb_dist,
-            self.k_vehicle[ctx.nb],
-            self.params.potential.length_scale_m,
-            ctx.nb_mask & ~drop,
-        )
+        return self.vehicle_repulsion(ctx, ctx.nb_mask & ~drop)
 
     def _moving_repulsion(self, ctx: TickContext) -> np.ndarray:
         """The repulsion of the visible moving obstacles that move: one that has stopped is an
         obstacle like the static ones, kept off by its blocked disc and, for a vehicle that
         stalls, by its field (its repulsion would hold a goal near it out of reach)."""
-        if ctx.moving_sd.shape[-1] == 0:
-            return np.zeros(ctx.cells.shape[:2])
         moving = norm(ctx.moving_vel_ne_m_s) >= STILL_SPEED_M_S
-        return kernels.window_repulsion(
-            ctx.moving_sd,
-            self.k_moving,
-            self.params.potential.length_scale_m,
-            ctx.moving_visible & moving[None, :],
-        )
+        return self.moving_repulsion(ctx, ctx.moving_visible & moving[None, :])
 
     def geodesic_field(self, i: int) -> np.ndarray:
         """Geodesic distance (m) to vehicle ``i``'s goal, ``(n_north, n_east)``, ``inf`` =
@@ -267,13 +259,12 @@ class FCDAPFGeo(GridPotentialPlanner):
         )
         frac = frac * np.maximum(np.cos(heading_error_rad), HEADING_MIN_FRAC)
         speed_now = norm(ctx.vel)
-        room = np.maximum(clearance_m - speed_now * p.planner_period_s, 0.0)
-        brake = np.sqrt(2.0 * p.brake_accel_m_s2 * room)
+        reaction = speed_now * p.planner_period_s
+        brake = np.sqrt(2.0 * p.brake_accel_m_s2 * np.maximum(clearance_m - reaction, 0.0))
         speed = np.minimum(clamp(frac, 0.0, 1.0) * p.cruise_speed_m_s, brake)
         # a vehicle leaving a corridor is not arriving: its goal's profile would hold it there
         arrival = np.where(self._leaving, np.inf, _arrival_profile(ctx.dist_goal, speed_now))
         speed = np.minimum(speed, arrival)
-        reaction = speed_now * p.planner_period_s
         speed = np.minimum(speed, self._corridor_brake(ctx, direction, reaction))
         return np.minimum(speed, self._mutual_brake(ctx, reaction)), turn
 
@@ -330,10 +321,7 @@ class FCDAPFGeo(GridPotentialPlanner):
         obstacle inflated by the safety radius, by sphere tracing (each step is the distance to
         the nearest such obstacle, so it never steps past one: a lower bound), capped at the
         stopping distance from the cruise speed."""
-        p = self.params
-        reach = p.cruise_speed_m_s**2 / (2.0 * p.brake_accel_m_s2) + 2.0 * p.cruise_speed_m_s * (
-            p.planner_period_s
-        )
+        reach = self._ray_reach_m
         safety = self.world.safety_radius_m
         static = self.world.static
         sd0, sd1 = static.signed_distance(np.stack([pos, pos + _PROBE_M * direction]))
@@ -353,8 +341,7 @@ class FCDAPFGeo(GridPotentialPlanner):
         there flees in front of it. Falls back to the nearest free cell when that point is not
         free (a known obstacle, another corridor, off the map)."""
         self._leaving[i] = True
-        m = ctx.moving_ne_m.shape[0]
-        if m == 0:
+        if ctx.moving_ne_m.shape[0] == 0:
             return super()._nearest_free(i, ctx)
         pos = ctx.pos[i]
         a, b = ctx.moving_ne_m, ctx.moving_end_ne_m
@@ -383,9 +370,8 @@ class FCDAPFGeo(GridPotentialPlanner):
         safe = is_safe(
             grid, self.known, points, ctx.moving_ne_m, self.moving_radii_infl_m, ctx.moving_visible
         )[i]
-        off_corridors = segment_distance(out[None], a, b)[0] - self.moving_radii_infl_m
-        ok = bool(safe) and bool(np.all(off_corridors[ctx.moving_visible[i]] > 0.0))
-        return out if ok else super()._nearest_free(i, ctx)
+        off_corridors = self._moving_clearance(points, ctx)[i] > 0.0
+        return out if safe and off_corridors else super()._nearest_free(i, ctx)
 
     def capture_setpoints(
         self,

@@ -35,14 +35,14 @@ class PotentialTerms:
     k_moving: np.ndarray
     """(N, Mm) per moving obstacle repulsion gains (the same row for every vehicle)."""
 
-    def vehicle_repulsion(self, ctx: TickContext) -> np.ndarray:
+    def vehicle_repulsion(self, ctx: TickContext, mask: np.ndarray | None = None) -> np.ndarray:
         """Sum of ``k_Rj / (d_j / L)`` over each vehicle's neighbours at the window cells ``(N,
-        K)``."""
+        K)``; ``mask (N, J)`` (default ``ctx.nb_mask``) says which neighbours count."""
         return kernels.window_repulsion(
             ctx.nb_dist,
             self.k_vehicle[ctx.nb],
             self.params.potential.length_scale_m,
-            ctx.nb_mask,
+            ctx.nb_mask if mask is None else mask,
         )
 
     def static_repulsion(self, ctx: TickContext) -> np.ndarray:
@@ -57,15 +57,16 @@ class PotentialTerms:
             self.known.known,
         )
 
-    def moving_repulsion(self, ctx: TickContext) -> np.ndarray:
-        """Sum of ``k / (d / L)`` over the visible moving obstacles ``(N, K)``."""
+    def moving_repulsion(self, ctx: TickContext, mask: np.ndarray | None = None) -> np.ndarray:
+        """Sum of ``k / (d / L)`` over the visible moving obstacles ``(N, K)``; ``mask (N, Mm)``
+        (default ``ctx.moving_visible``) says which obstacles count."""
         if ctx.moving_sd.shape[-1] == 0:
             return np.zeros(ctx.cells.shape[:2])
         return kernels.window_repulsion(
             ctx.moving_sd,
             self.k_moving,
             self.params.potential.length_scale_m,
-            ctx.moving_visible,
+            ctx.moving_visible if mask is None else mask,
         )
 
     def euclidean_attraction(self, ctx: TickContext) -> np.ndarray:
