@@ -144,19 +144,28 @@ def ned_to_geodetic(
 
     Scalar :func:`ned_to_geo` (PX4 ``map_projection_reproject``).
     """
+    return ned_to_geodetic_deg(north_m, east_m, down_m, ref.lat_deg, ref.lon_deg, ref.alt_m)
+
+
+def ned_to_geodetic_deg(
+    north_m: float, east_m: float, down_m: float, lat0_deg: float, lon0_deg: float, alt0_m: float
+) -> tuple[float, float, float]:
+    """:func:`ned_to_geodetic` with the reference as numbers: plain ``math``, so that numba
+    compiles this same source into the emulator's telemetry kernel
+    (``fcdapf_mav.emulator.wire_kernel``)."""
     x = north_m / EARTH_RADIUS_M
     y = east_m / EARTH_RADIUS_M
     c = math.hypot(x, y)
     if c == 0.0:
-        return ref.lat_deg, ref.lon_deg, ref.alt_m - down_m
-    lat0 = math.radians(ref.lat_deg)
+        return lat0_deg, lon0_deg, alt0_m - down_m
+    lat0 = math.radians(lat0_deg)
     sin_c, cos_c = math.sin(c), math.cos(c)
     sin_lat0, cos_lat0 = math.sin(lat0), math.cos(lat0)
     lat = math.asin(cos_c * sin_lat0 + (x * sin_c * cos_lat0) / c)
-    lon = math.radians(ref.lon_deg) + math.atan2(
+    lon = math.radians(lon0_deg) + math.atan2(
         y * sin_c, c * cos_lat0 * cos_c - x * sin_lat0 * sin_c
     )
-    return math.degrees(lat), math.degrees(lon), ref.alt_m - down_m
+    return math.degrees(lat), math.degrees(lon), alt0_m - down_m
 
 
 __all__ = [
@@ -168,4 +177,5 @@ __all__ = [
     "geodetic_to_ned",
     "ned_to_geo",
     "ned_to_geodetic",
+    "ned_to_geodetic_deg",
 ]

@@ -51,6 +51,7 @@ from fcdapf_mav.emulator.status import (
     vehicle_status,
 )
 from fcdapf_mav.emulator.vehicle import EmulatedVehicle
+from fcdapf_mav.emulator.wire_kernel import KinematicWire
 
 log = logging.getLogger(__name__)
 
@@ -74,6 +75,8 @@ class Emulator:
         self.vehicles: list[EmulatedVehicle] = []
         self.fleet: Fleet | None = None
         """Every vehicle's physics and controller, stepped in one call per tick (from start)."""
+        self.wire: KinematicWire | None = None
+        """Every vehicle's kinematic telemetry, sent in one call per tick (from start)."""
         self._links: list[tuple[Link, EmulatedVehicle]] = []
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
@@ -109,15 +112,19 @@ class Emulator:
         Fleet(1, airframe=cfg.airframe, params=cfg.control_params, dt_s=cfg.dt_s).step(1)
         start_unix = time.time()
         opened: list[Link] = []
+        specs = [cfg.links(i) for i in range(cfg.n_vehicles)]
+        self.wire = KinematicWire(self.fleet.state, sum(len(s) for s in specs))
         try:
             for i in range(cfg.n_vehicles):
-                links = [make_link(spec) for spec in cfg.links(i)]
+                links = [make_link(spec) for spec in specs[i]]
                 for link in links:
                     link.open()
                     opened.append(link)
-                v = EmulatedVehicle(i, cfg, flavour, links, start_unix, self.fleet)
+                v = EmulatedVehicle(i, cfg, flavour, links, start_unix, self.fleet, self.wire)
                 self.vehicles.append(v)
                 self._links.extend((link, v) for link in links)
+            # and the telemetry kernel, on copies (nothing is sent)
+            self.wire.compile()
         except BaseException:
             for link in opened:
                 link.close()
@@ -406,6 +413,7 @@ class Emulator:
             self._publish_traffic(t)
         for v in vehicles:
             v.post_step(t)
+        self.wire.tick(t)
 
     def _publish_traffic(self, t: float) -> None:
         """ADSB_VEHICLE of every target to every vehicle in receiver range, on all its links."""

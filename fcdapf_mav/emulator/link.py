@@ -21,6 +21,8 @@ import logging
 import socket
 from dataclasses import dataclass
 
+import numpy as np
+
 from fcdapf_mav.emulator.codec import Frame, FrameParser, ParseCounters
 from fcdapf_mav.emulator.config import LinkSpec, is_loopback
 from fcdapf_mav.emulator.errors import EmulatorIOError
@@ -59,18 +61,34 @@ class Link:
         self.counters = LinkCounters()
         self.parse = ParseCounters()
         self._queue: list[bytes] = []
-        self.seq = 0
+        self._queue_frames: list[int] = []
+        """Frames in each entry of ``_queue``."""
+        self._seq = np.zeros(1, dtype=np.int64)
+        self._seq_row = 0
+
+    def bind_seq(self, counters: np.ndarray, row: int) -> None:
+        """Take sequence numbers from ``counters[row]`` from now on (shared with the compiled
+        telemetry kernel, ``wire_kernel``, which numbers the frames it makes for this link)."""
+        counters[row] = self._seq[self._seq_row]
+        self._seq, self._seq_row = counters, row
+
+    @property
+    def seq(self) -> int:
         """Sequence number of the next frame sent on this link."""
+        return int(self._seq[self._seq_row])
 
     def next_seq(self) -> int:
         """Take the next MAVLink sequence number (mod 256)."""
-        s = self.seq
-        self.seq = (s + 1) & 0xFF
+        arr, row = self._seq, self._seq_row
+        s = int(arr[row])
+        arr[row] = (s + 1) & 0xFF
         return s
 
-    def queue(self, frame: bytes) -> None:
-        """Queue one frame; it leaves on the next ``flush``."""
+    def queue(self, frame: bytes, n_frames: int = 1) -> None:
+        """Queue ``frame`` (or ``n_frames`` frames back to back); they leave on the next
+        ``flush``, in one datagram."""
         self._queue.append(frame)
+        self._queue_frames.append(n_frames)
 
     def offer_partner(self, address: tuple[str, int] | None) -> None:
         """A correctly signed frame came from ``address`` (it may become the partner)."""
@@ -199,39 +217,46 @@ class UdpLink(Link):
         frames = self._queue
         if not frames:
             return
-        self._queue = []
+        counts = self._queue_frames
+        self._queue, self._queue_frames = [], []
         sock, remote = self._sock, self.remote
         c = self.counters
         if sock is None or remote is None:
-            c.tx_dropped += len(frames)
+            c.tx_dropped += sum(counts)
             return
         batch: list[bytes] = []
-        size = 0
-        for f in frames:
+        size = n = 0
+        for f, k in zip(frames, counts, strict=True):
             if batch and size + len(f) > MAX_DATAGRAM:
-                self._send(sock, remote, batch, size)
-                batch, size = [], 0
+                self._send(sock, remote, batch, size, n)
+                batch, size, n = [], 0, 0
             batch.append(f)
             size += len(f)
+            n += k
         if batch:
-            self._send(sock, remote, batch, size)
+            self._send(sock, remote, batch, size, n)
 
     def _send(
-        self, sock: socket.socket, remote: tuple[str, int], batch: list[bytes], size: int
+        self,
+        sock: socket.socket,
+        remote: tuple[str, int],
+        batch: list[bytes],
+        size: int,
+        n_frames: int,
     ) -> None:
         c = self.counters
         try:
             sock.sendto(b"".join(batch), remote)
         except (BlockingIOError, InterruptedError):
-            c.tx_dropped += len(batch)
+            c.tx_dropped += n_frames
             return
         except OSError as exc:
             # Nobody listening (ECONNREFUSED) or a transient error: drop, never raise.
             if exc.errno not in (errno.ECONNREFUSED, errno.ENOBUFS, errno.EAGAIN):
                 log.debug("UDP link %s: send to %s failed: %s", self.name, remote, exc)
-            c.tx_dropped += len(batch)
+            c.tx_dropped += n_frames
             return
-        c.tx_frames += len(batch)
+        c.tx_frames += n_frames
         c.tx_bytes += size
 
     def close(self) -> None:
@@ -339,17 +364,18 @@ class TcpServerLink(Link):
     def flush(self) -> None:
         """Append queued frames to every client's buffer and write what the kernel takes."""
         frames = self._queue
-        self._queue = []
+        n_frames = sum(self._queue_frames)
+        self._queue, self._queue_frames = [], []
         c = self.counters
         data = b"".join(frames) if frames else b""
         gone: list[_TcpClient] = []
         for client in self._clients:
             if data:
                 if len(client.out) + len(data) > TCP_OUT_LIMIT:
-                    c.tx_dropped += len(frames)
+                    c.tx_dropped += n_frames
                 else:
                     client.out += data
-                    c.tx_frames += len(frames)
+                    c.tx_frames += n_frames
             if not client.out:
                 continue
             try:
@@ -362,7 +388,7 @@ class TcpServerLink(Link):
             c.tx_bytes += sent
             del client.out[:sent]
         if frames and not self._clients:
-            c.tx_dropped += len(frames)
+            c.tx_dropped += n_frames
         for client in gone:
             self._drop(client)
 

@@ -5,7 +5,6 @@ Split from vehicle.py (the MAVLink state machine): everything here only reads th
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -13,8 +12,6 @@ import numpy as np
 from fcdapf_mav.control.api import Behaviour
 from fcdapf_mav.emulator import telemetry as tm
 from fcdapf_mav.emulator.modes import ModeKind
-from fcdapf_mav.geo import ned_to_geodetic
-from fcdapf_mav.state import PHI, PSI, THETA, VN, X
 
 if TYPE_CHECKING:
     from fcdapf_mav.emulator.vehicle import EmulatedVehicle
@@ -39,31 +36,22 @@ def fill_snapshot(v: EmulatedVehicle, s: tm.Snapshot) -> None:
 
 def fill_kinematics(v: EmulatedVehicle, s: tm.Snapshot) -> None:
     """The fields of :data:`~fcdapf_mav.emulator.telemetry.KINEMATIC_FIELDS`: time, position
-    (local and geodetic), velocity, attitude and rates, home altitude, local validity. The
-    high-rate streams (ATTITUDE at 100 Hz, ...) read only these, so the scheduler fills the rest
-    only on the ticks a status stream is due.
+    (local and geodetic), velocity, attitude and rates, home altitude, local validity, as the
+    compiled telemetry computes them (``wire_kernel.kinematics``: one definition for the
+    kinematic streams and the status streams that read motion). The high-rate streams
+    (ATTITUDE at 100 Hz, ...) read only these, so the scheduler fills the rest only on the ticks
+    a status stream is due.
 
     A vehicle whose physics failed (a non-finite state, counted in ``physics_errors``; the
     fleet no longer integrates it) keeps reporting the last state it had, at the current time.
     """
-    t = v.t_s
-    row = v.fleet.state[0].tolist()
-    s.t_s = t
-    s.boot_ms = int(t * 1000.0) & 0xFFFFFFFF
-    s.usec = int(t * 1e6)
-    s.unix_usec = int((v.start_unix_s + t) * 1e6)
-    s.home_alt_m = v.home.alt_m
-    s.local_valid = v.position_valid or v.flavour.local_position_before_ready
-    # one C-level sum instead of twelve isfinite calls: NaN or inf anywhere makes it non-finite
-    # (a finite state large enough to overflow the sum is far outside any map, and held too)
-    if not math.isfinite(sum(row)):
-        return
-    s.north_m, s.east_m, s.down_m = row[X], row[X + 1], row[X + 2]
-    s.vn_m_s, s.ve_m_s, s.vd_m_s = row[VN], row[VN + 1], row[VN + 2]
-    s.roll_rad, s.pitch_rad, s.yaw_rad = row[PHI], row[THETA], row[PSI]
-    s.p_rad_s, s.q_rad_s, s.r_rad_s = row[9], row[10], row[11]
-    lat, lon, alt = ned_to_geodetic(s.north_m, s.east_m, s.down_m, v.origin)
-    s.lat_e7, s.lon_e7, s.alt_amsl_m = round(lat * 1e7), round(lon * 1e7), alt
+    (
+        s.t_s, boot_ms, usec, unix_usec, s.north_m, s.east_m, s.down_m, s.vn_m_s, s.ve_m_s,
+        s.vd_m_s, s.roll_rad, s.pitch_rad, s.yaw_rad, s.p_rad_s, s.q_rad_s, s.r_rad_s, lat_e7,
+        lon_e7, s.alt_amsl_m, s.home_alt_m, local_valid,
+    ) = v.wire.refresh(v.fleet.index, v.t_s).tolist()  # fmt: skip
+    s.boot_ms, s.usec, s.unix_usec = int(boot_ms), int(usec), int(unix_usec)
+    s.lat_e7, s.lon_e7, s.local_valid = int(lat_e7), int(lon_e7), local_valid != 0.0
 
 
 def fill_status(v: EmulatedVehicle, s: tm.Snapshot) -> None:

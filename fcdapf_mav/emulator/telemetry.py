@@ -1,8 +1,11 @@
 """Telemetry: what each streamed message carries, default rates, and per-link stream scheduling.
 
 A ``Snapshot`` is one vehicle's state at one scheduler tick, already in MAVLink units and frames
-(built once per tick by the vehicle, only if something is due). Each ``enc_*`` function turns a
-snapshot into the message's field values in declaration order; ``codec.packer`` packs them.
+(built once per tick by the vehicle, only if a status stream is due). Each ``enc_*`` function
+turns a snapshot into the message's field values in declaration order; ``codec.packer`` packs
+them. The kinematic streams (``status=False``) are scheduled, encoded and framed for every link
+in one compiled call per tick (:mod:`.wire_kernel`); their encoders here call that module's
+:func:`~.wire_kernel.stream_values`, the one definition of their content.
 
 Default rates are PX4's onboard link (``mavlink_main.cpp``, mode ``onboard``, as measured on PX4
 SITL) for the PX4 flavour; the ArduPilot flavour, like Copter on its own serial port, sends only
@@ -16,7 +19,11 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import numpy as np
+
+from fcdapf_mav.emulator import wire_kernel as wk
 from fcdapf_mav.emulator.codec import PayloadPacker, packer
+from fcdapf_mav.emulator.units import clamp16 as _clamp16
 
 UINT16_MAX = 65535
 INT16_MAX = 32767
@@ -112,36 +119,16 @@ class Snapshot:
     yaw_rate)) in local NED of this vehicle."""
 
 
-KINEMATIC_FIELDS: frozenset[str] = frozenset(
-    (
-        "t_s", "boot_ms", "usec", "unix_usec", "north_m", "east_m", "down_m", "vn_m_s",
-        "ve_m_s", "vd_m_s", "roll_rad", "pitch_rad", "yaw_rad", "p_rad_s", "q_rad_s", "r_rad_s",
-        "lat_e7", "lon_e7", "alt_amsl_m", "home_alt_m", "local_valid",
-    )
+KV_FIELDS: tuple[str, ...] = (
+    "t_s", "boot_ms", "usec", "unix_usec", "north_m", "east_m", "down_m", "vn_m_s", "ve_m_s",
+    "vd_m_s", "roll_rad", "pitch_rad", "yaw_rad", "p_rad_s", "q_rad_s", "r_rad_s", "lat_e7",
+    "lon_e7", "alt_amsl_m", "home_alt_m", "local_valid",
 )  # fmt: skip
+"""The Snapshot's kinematic fields in the order of ``wire_kernel``'s kinematic vector
+(``KV_*``)."""
+KINEMATIC_FIELDS: frozenset[str] = frozenset(KV_FIELDS)
 """The Snapshot fields ``snapshot.fill_kinematics`` writes; a stream whose ``status`` is False
 reads no other (tests/emulator/test_snapshot_split.py checks each)."""
-
-
-def quaternion_from_euler(roll: float, pitch: float, yaw: float) -> tuple[float, ...]:
-    """(w, x, y, z) of Z-Y-X Euler angles (rad), as ATTITUDE_QUATERNION's q1..q4."""
-    cr, sr = math.cos(roll * 0.5), math.sin(roll * 0.5)
-    cp, sp = math.cos(pitch * 0.5), math.sin(pitch * 0.5)
-    cy, sy = math.cos(yaw * 0.5), math.sin(yaw * 0.5)
-    return (
-        cr * cp * cy + sr * sp * sy,
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-    )
-
-
-def _cdeg_heading(yaw: float) -> int:
-    return round(math.degrees(yaw) * 100.0) % 36000
-
-
-def _clamp16(v: float) -> int:
-    return max(-32768, min(32767, round(v)))
 
 
 # --- encoders: field values in declaration order -----------------------------------------------
@@ -172,11 +159,6 @@ def enc_sys_status(s: Snapshot) -> list:
     ]
 
 
-def enc_system_time(s: Snapshot) -> list:
-    """SYSTEM_TIME (2): Unix time of the vehicle clock and time since boot."""
-    return [s.unix_usec, s.boot_ms]
-
-
 def enc_gps_raw_int(s: Snapshot) -> list:
     """GPS_RAW_INT (24): a perfect 3D fix at the true position."""
     speed = math.hypot(s.vn_m_s, s.ve_m_s)
@@ -201,50 +183,11 @@ def enc_gps_raw_int(s: Snapshot) -> list:
     ]
 
 
-def enc_attitude(s: Snapshot) -> list:
-    """ATTITUDE (30): Euler angles (rad) and body rates (rad/s)."""
-    return [s.boot_ms, s.roll_rad, s.pitch_rad, s.yaw_rad, s.p_rad_s, s.q_rad_s, s.r_rad_s]
-
-
-def enc_attitude_quaternion(s: Snapshot) -> list:
-    """ATTITUDE_QUATERNION (31): q1 = w."""
-    w, x, y, z = quaternion_from_euler(s.roll_rad, s.pitch_rad, s.yaw_rad)
-    return [s.boot_ms, w, x, y, z, s.p_rad_s, s.q_rad_s, s.r_rad_s, (0.0, 0.0, 0.0, 0.0)]
-
-
-def enc_local_position_ned(s: Snapshot) -> list | None:
-    """LOCAL_POSITION_NED (32): relative to this vehicle's EKF origin (its start point)."""
-    if not s.local_valid:
-        return None
-    return [s.boot_ms, s.north_m, s.east_m, s.down_m, s.vn_m_s, s.ve_m_s, s.vd_m_s]
-
-
-def enc_global_position_int(s: Snapshot) -> list:
-    """GLOBAL_POSITION_INT (33): lat/lon 1e7 deg, alt mm AMSL, relative alt mm, cm/s, cdeg."""
-    return [
-        s.boot_ms,
-        s.lat_e7,
-        s.lon_e7,
-        int(s.alt_amsl_m * 1000.0),
-        int((s.alt_amsl_m - s.home_alt_m) * 1000.0),
-        _clamp16(s.vn_m_s * 100.0),
-        _clamp16(s.ve_m_s * 100.0),
-        _clamp16(s.vd_m_s * 100.0),
-        _cdeg_heading(s.yaw_rad),
-    ]
-
-
 def enc_vfr_hud(s: Snapshot) -> list:
     """VFR_HUD (74): no wind, so airspeed = groundspeed."""
     speed = math.hypot(s.vn_m_s, s.ve_m_s)
     heading = round(math.degrees(s.yaw_rad)) % 360
     return [speed, speed, heading, s.throttle_pct, s.alt_amsl_m, -s.vd_m_s]
-
-
-def enc_altitude(s: Snapshot) -> list:
-    """ALTITUDE (141): flat ground at home altitude, so terrain clearance = relative altitude."""
-    rel = s.alt_amsl_m - s.home_alt_m
-    return [s.usec, s.alt_amsl_m, s.alt_amsl_m, -s.down_m, rel, math.nan, max(rel, 0.0)]
 
 
 def enc_battery_status(s: Snapshot) -> list:
@@ -300,11 +243,6 @@ def enc_home_position(s: Snapshot) -> list:
     ]
 
 
-def enc_timesync(s: Snapshot) -> list:
-    """TIMESYNC (111) request: tc1 = 0, ts1 = vehicle time (ns); clients answer it."""
-    return [0, s.usec * 1000]
-
-
 def enc_position_target_local_ned(s: Snapshot) -> list | None:
     """POSITION_TARGET_LOCAL_NED (85): the setpoint in force (None: nothing to echo)."""
     if s.target is None:
@@ -331,21 +269,23 @@ class StreamDef:
 STREAMS: tuple[StreamDef, ...] = (
     StreamDef("HEARTBEAT", enc_heartbeat, 1.0, 1.0),
     StreamDef("SYS_STATUS", enc_sys_status, 5.0, 0.0),
-    StreamDef("SYSTEM_TIME", enc_system_time, 1.0, 0.0, status=False),
+    StreamDef("SYSTEM_TIME", wk.encoder("SYSTEM_TIME"), 1.0, 0.0, status=False),
     StreamDef("GPS_RAW_INT", enc_gps_raw_int, 10.0, 0.0),
-    StreamDef("ATTITUDE", enc_attitude, 100.0, 0.0, status=False),
-    StreamDef("ATTITUDE_QUATERNION", enc_attitude_quaternion, 50.0, 0.0, status=False),
-    StreamDef("LOCAL_POSITION_NED", enc_local_position_ned, 30.0, 0.0, status=False),
-    StreamDef("GLOBAL_POSITION_INT", enc_global_position_int, 50.0, 0.0, status=False),
+    StreamDef("ATTITUDE", wk.encoder("ATTITUDE"), 100.0, 0.0, status=False),
+    StreamDef("ATTITUDE_QUATERNION", wk.encoder("ATTITUDE_QUATERNION"), 50.0, 0.0, status=False),
+    StreamDef("LOCAL_POSITION_NED", wk.encoder("LOCAL_POSITION_NED"), 30.0, 0.0, status=False),
+    StreamDef("GLOBAL_POSITION_INT", wk.encoder("GLOBAL_POSITION_INT"), 50.0, 0.0, status=False),
     StreamDef("VFR_HUD", enc_vfr_hud, 10.0, 0.0),
-    StreamDef("ALTITUDE", enc_altitude, 10.0, 0.0, status=False),
+    StreamDef("ALTITUDE", wk.encoder("ALTITUDE"), 10.0, 0.0, status=False),
     StreamDef("BATTERY_STATUS", enc_battery_status, 0.5, 0.0),
     StreamDef("EXTENDED_SYS_STATE", enc_extended_sys_state, 5.0, 0.0),
     StreamDef("HOME_POSITION", enc_home_position, 0.5, 0.0),
     StreamDef("POSITION_TARGET_LOCAL_NED", enc_position_target_local_ned, 10.0, 0.0),
     StreamDef("EKF_STATUS_REPORT", enc_ekf_status_report, 0.0, 0.0),
-    StreamDef("TIMESYNC", enc_timesync, 10.0, 0.1, status=False),
+    StreamDef("TIMESYNC", wk.encoder("TIMESYNC"), 10.0, 0.1, status=False),
 )
+if tuple(d.name for d in STREAMS if not d.status) != wk.KIN_STREAMS:  # pragma: no cover
+    raise RuntimeError("telemetry.STREAMS: the status=False streams must be wire_kernel's")
 STREAMS_BY_ID: dict[int, StreamDef] = {packer(d.name).msgid: d for d in STREAMS}
 STREAMS_BY_NAME: dict[str, StreamDef] = {d.name: d for d in STREAMS}
 
@@ -378,22 +318,27 @@ class _Stream:
 class StreamTable:
     """The telemetry schedule of one link of one vehicle (intervals in vehicle seconds).
 
-    ``due(t)`` returns the streams to send at tick time ``t``; a stream's next send time advances
-    by its interval, so the average rate is exact even when it is not a multiple of the tick.
+    ``due(t)`` returns the status streams to send at tick time ``t``; a stream's next send time
+    advances by its interval, so the average rate is exact even when it is not a multiple of the
+    tick. The kinematic streams' schedule lives in ``kin_interval`` / ``kin_next_due`` (in
+    ``wire_kernel.KIN_STREAMS`` order): rows of the emulator's :class:`~.wire_kernel.KinematicWire`,
+    whose kernel advances them the same way.
     """
 
     flavour: str
     overrides_hz: dict[str, float] = field(default_factory=dict)
+    kin_interval: np.ndarray = field(default_factory=lambda: np.zeros(wk.N_KIN))
+    kin_next_due: np.ndarray = field(default_factory=lambda: np.zeros(wk.N_KIN))
     _streams: dict[str, _Stream] = field(default_factory=dict)
     _active: list[_Stream] = field(default_factory=list)
-    """The streams with a rate, in STREAMS order: ``due`` runs every tick and skips the rest."""
-    due_needs_status: bool = False
-    """Whether a stream of the last ``due`` list reads status fields (``StreamDef.status``)."""
+    """The status streams with a rate, in STREAMS order: ``due`` runs every tick and skips the
+    rest."""
 
     def __post_init__(self) -> None:
         for d in STREAMS:
-            s = _Stream(d, packer(d.name), 0.0, 0.0)
-            self._streams[d.name] = s
+            if d.status:
+                self._streams[d.name] = _Stream(d, packer(d.name), 0.0, 0.0)
+        for d in STREAMS:
             self.set_default(d.name)
 
     def default_hz(self, name: str) -> float:
@@ -408,40 +353,43 @@ class StreamTable:
         self.set_rate(name, self.default_hz(name))
 
     def set_rate(self, name: str, hz: float, now_s: float | None = None) -> None:
-        """Set stream ``name`` to ``hz`` (0 stops it); ``KeyError`` if it is not streamable."""
+        """Set stream ``name`` to ``hz`` (0 stops it); ``KeyError`` if it is not streamable.
+        With ``now_s``, its next send is due then."""
+        interval = 1.0 / hz if hz > 0 else 0.0
+        k = _KIN_INDEX.get(name)
+        if k is not None:
+            self.kin_interval[k] = interval
+            if now_s is not None:
+                self.kin_next_due[k] = now_s
+            return
         s = self._streams[name]
-        s.interval_s = 1.0 / hz if hz > 0 else 0.0
+        s.interval_s = interval
         if now_s is not None:
             s.next_due_s = now_s
         self._active = [x for x in self._streams.values() if x.interval_s > 0.0]
-        return None
 
     def interval_us(self, name: str) -> int:
         """MESSAGE_INTERVAL.interval_us: -1 stopped, else the interval in microseconds."""
-        s = self._streams[name]
-        return round(s.interval_s * 1e6) if s.interval_s > 0 else -1
+        k = _KIN_INDEX.get(name)
+        interval = float(self.kin_interval[k]) if k is not None else self._streams[name].interval_s
+        return round(interval * 1e6) if interval > 0 else -1
 
     def due(self, t_s: float) -> list[_Stream]:
-        """Streams to send at tick time ``t_s`` (their next due time is advanced); sets
-        :attr:`due_needs_status`."""
+        """Status streams to send at tick time ``t_s`` (their next due time is advanced)."""
         out = []
-        status = False
         reached = t_s + 1e-9
         for s in self._active:
             if reached < s.next_due_s:
                 continue
             out.append(s)
-            status = status or s.defn.status
             iv = s.interval_s
             s.next_due_s += iv
             if s.next_due_s <= reached:
                 s.next_due_s = t_s + iv
-        self.due_needs_status = status
         return out
 
-    def streams(self) -> dict[str, _Stream]:
-        """All streams by name (read-only use)."""
-        return self._streams
+
+_KIN_INDEX: dict[str, int] = {name: k for k, name in enumerate(wk.KIN_STREAMS)}
 
 
 __all__ = [
@@ -455,5 +403,4 @@ __all__ = [
     "Snapshot",
     "StreamDef",
     "StreamTable",
-    "quaternion_from_euler",
 ]

@@ -43,6 +43,7 @@ from fcdapf_mav.state import PSI, X
 
 if TYPE_CHECKING:
     from fcdapf_mav.control.fleet import Fleet
+    from fcdapf_mav.emulator.wire_kernel import KinematicWire
 
 log = logging.getLogger(__name__)
 
@@ -84,6 +85,7 @@ class EmulatedVehicle(Outbound):
         links: list[Link],
         start_unix_s: float,
         fleet: Fleet,
+        wire: KinematicWire,
     ) -> None:
         self.index = index
         self.sysid = index + 1
@@ -122,13 +124,29 @@ class EmulatedVehicle(Outbound):
             )
         except ParamSetError as exc:
             raise EmulatorConfigError(f"params[{exc.name}]", exc.value, exc.expected) from exc
-        self.streams = {
-            id(link): tm.StreamTable(flavour.name, dict(config.rates_hz)) for link in links
-        }
+        self.wire = wire
+        """The emulator's compiled kinematic telemetry (this vehicle's constants, its links'
+        schedules and sequence numbers)."""
+        wire.add_vehicle(
+            index,
+            self.origin,
+            start_unix_s,
+            self.home.alt_m,
+            config.boot_time_s,
+            flavour.local_position_before_ready,
+        )
+        self.counters = VehicleCounters()
+        self._wire_rows: list[int] = []
+        self.streams: dict[int, tm.StreamTable] = {}
+        for link in links:
+            row = wire.add_link(link, index, self.sysid, self.compid, self.counters)
+            self._wire_rows.append(row)
+            self.streams[id(link)] = tm.StreamTable(
+                flavour.name, dict(config.rates_hz), wire.interval[row], wire.next_due[row]
+            )
         self.signing: SigningState | None = None
         if config.signing_key is not None:
             self.set_signing(SigningState(config.signing_key, flavour.allow_unsigned))
-        self.counters = VehicleCounters()
         self.t_s = 0.0
         self.mode: FlightMode = flavour.boot_mode
         self.failsafe = False
@@ -154,6 +172,8 @@ class EmulatedVehicle(Outbound):
         """Install (or, with None, remove) the signing state; while it is on, only a verified
         sender can become a UDP link's telemetry partner."""
         self.signing = state
+        for row in self._wire_rows:
+            self.wire.set_signing(row, state)
         for link in self.links:
             if hasattr(link, "partner_needs_signature"):
                 link.partner_needs_signature = state is not None
@@ -354,17 +374,17 @@ class EmulatedVehicle(Outbound):
             log.error("vehicle %d: %s", self.sysid, exc)
 
     def post_step(self, t_s: float) -> None:
-        """Send what is due at ``t_s`` (telemetry, queued parameters)."""
+        """Send what is due at ``t_s``: queued parameters and the status streams (the emulator
+        sends every vehicle's kinematic streams after this, in one compiled call)."""
         self.t_s = t_s
         for _ in range(min(PARAMS_PER_TICK, len(self._param_queue))):
             link, idx = self._param_queue.popleft()
             self.send_param(link, self.params.names[idx])
         for link in self.links:
-            table = self.streams[id(link)]
-            due = table.due(t_s)
+            due = self.streams[id(link)].due(t_s)
             if not due:
                 continue
-            snap = self.snapshot(status=table.due_needs_status)
+            snap = self.snapshot()
             for s in due:
                 values = s.defn.encode(snap)
                 if values is not None:

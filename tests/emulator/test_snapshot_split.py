@@ -68,7 +68,8 @@ def test_fill_kinematics_writes_exactly_the_kinematic_fields():
 @pytest.mark.parametrize("defn", [d for d in tm.STREAMS if not d.status], ids=lambda d: d.name)
 def test_a_kinematic_stream_reads_no_status_field(defn):
     full, kin = _flying_vehicle_snapshots()
-    assert defn.encode(kin) == defn.encode(full)
+    # repr: ALTITUDE's terrain altitude is NaN, which equals no other NaN
+    assert repr(defn.encode(kin)) == repr(defn.encode(full))
 
 
 def test_the_status_streams_do_read_status():
