@@ -14,8 +14,9 @@ The scheduler pass, repeated until stopped:
 
 Vehicle time advances only in ticks of ``tick_s`` (``steps_per_tick`` physics steps of ``dt_s``).
 With the wall clock the target vehicle time is ``speedup`` x elapsed wall time; if the emulator
-falls more than ``max_lag_s`` behind it stops trying to catch up (``lag_resets``) instead of
-bursting. With the manual clock time moves only inside ``advance(seconds)`` (lockstep tests).
+falls more than ``max_lag_s`` behind it stops trying to catch up (``lag_resets``: from there
+it is one pass behind) instead of bursting. With the manual clock time moves only inside
+``advance(seconds)`` (lockstep tests).
 
 All state is touched under ``self.lock`` (held by the scheduler for each pass, released while it
 waits), so other threads may read vehicles through ``vehicle_status`` or ``with emu.lock``; what
@@ -344,10 +345,14 @@ class Emulator:
                     elapsed = time.perf_counter() - anchor_wall
                     target = anchor_ticks + int(elapsed * speedup / tick + 1e-9)
                     if target - self._ticks > max_lag_ticks:
+                        # Stop catching up: from here the vehicle is one pass behind the wall
+                        # clock, not max_lag_s. (Re-anchoring at no lag at all made the next
+                        # pass one tick long: flat out, every third pass was.)
                         self._lag_resets += 1
-                        anchor_wall = time.perf_counter()
+                        catch_up = min(MAX_TICKS_PER_PASS, max_lag_ticks)
+                        anchor_wall = time.perf_counter() - catch_up * tick / speedup
                         anchor_ticks = self._ticks
-                        target = self._ticks + 1
+                        target = self._ticks + catch_up
                 n = 0
                 while self._ticks < target and n < MAX_TICKS_PER_PASS:
                     self._tick(tick, steps)

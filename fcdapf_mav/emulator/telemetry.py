@@ -333,6 +333,9 @@ class StreamTable:
     _active: list[_Stream] = field(default_factory=list)
     """The status streams with a rate, in STREAMS order: ``due`` runs every tick and skips the
     rest."""
+    _next_s: float = 0.0
+    """No status stream is due before this (the status streams run at 10 Hz at most by default:
+    most ticks ``due`` returns at once)."""
 
     def __post_init__(self) -> None:
         for d in STREAMS:
@@ -367,6 +370,7 @@ class StreamTable:
         if now_s is not None:
             s.next_due_s = now_s
         self._active = [x for x in self._streams.values() if x.interval_s > 0.0]
+        self._next_s = -math.inf  # look at every stream on the next due()
 
     def interval_us(self, name: str) -> int:
         """MESSAGE_INTERVAL.interval_us: -1 stopped, else the interval in microseconds."""
@@ -376,8 +380,10 @@ class StreamTable:
 
     def due(self, t_s: float) -> list[_Stream]:
         """Status streams to send at tick time ``t_s`` (their next due time is advanced)."""
-        out = []
         reached = t_s + 1e-9
+        if reached < self._next_s:
+            return []
+        out = []
         for s in self._active:
             if reached < s.next_due_s:
                 continue
@@ -386,6 +392,7 @@ class StreamTable:
             s.next_due_s += iv
             if s.next_due_s <= reached:
                 s.next_due_s = t_s + iv
+        self._next_s = min((s.next_due_s for s in self._active), default=math.inf)
         return out
 
 

@@ -341,11 +341,12 @@ def tick_kernel(
     items: np.ndarray,
     out: np.ndarray,
     ends: np.ndarray,
+    sent: np.ndarray,
 ) -> int:
     """Every vehicle's kinematics at ``t``, then each link's kinematic streams that are due, framed
     into ``out[link]``: ``ends[link, 0]`` frames, the j-th ending at ``ends[link, j]``. A stream's
-    schedule advances as ``telemetry.StreamTable.due``'s does. Returns the number of frames, or
-    ``STATUS_STALE``."""
+    schedule advances as ``telemetry.StreamTable.due``'s does. Returns the number of links that
+    sent, each listed in ``sent`` as (link, frames, bytes); or ``STATUS_STALE``."""
     if stamp != DEPS_STAMP:
         return STATUS_STALE
     for i in range(state.shape[0]):
@@ -376,7 +377,9 @@ def tick_kernel(
             nf += 1
             ends[lk, nf] = pos
         ends[lk, 0] = nf
-        total += nf
+        if nf:
+            sent[total, 0], sent[total, 1], sent[total, 2] = lk, nf, pos
+            total += 1
     return total
 
 
@@ -401,6 +404,7 @@ class KinematicWire:
         self.next_due = np.zeros((n_links, N_KIN))
         self.out = np.zeros((n_links, LINK_CAPACITY), dtype=np.uint8)
         self.ends = np.zeros((n_links, N_KIN + 1), dtype=np.int64)
+        self.sent = np.zeros((n_links, 3), dtype=np.int64)
         self._link: list[Any] = [None] * n_links
         self._counters: list[Any] = [None] * n_links
         self._signing: list[SigningState | None] = [None] * n_links
@@ -448,23 +452,21 @@ class KinematicWire:
         on copies, with nothing due, that changes nothing."""
         self._call(
             0.0, self.kin.copy(), self.seq.copy(), np.zeros_like(self.interval),
-            self.next_due.copy(), self.ends.copy(),
+            self.next_due.copy(), self.ends.copy(), self.sent.copy(),
         )  # fmt: skip
 
     def tick(self, t: float) -> None:
         """Send every due kinematic frame of tick time ``t``: queued on its link after what the
         vehicles queued for this tick, so sequence numbers stay in wire order."""
-        if self._call(t, self.kin, self.seq, self.interval, self.next_due, self.ends) == 0:
+        n = self._call(t, self.kin, self.seq, self.interval, self.next_due, self.ends, self.sent)
+        if n <= 0:
             return
-        ends = self.ends
         out = self.out
-        for row in np.flatnonzero(ends[:, 0]).tolist():
-            nf = int(ends[row, 0])
-            end = int(ends[row, nf])
+        for row, nf, end in self.sent[:n].tolist():
             block = out[row, :end].tobytes()
             signing = self._signing[row]
             if signing is not None:
-                block = self._signed(block, ends[row, 1 : nf + 1].tolist(), signing)
+                block = self._signed(block, self.ends[row, 1 : nf + 1].tolist(), signing)
             self._link[row].queue(block, nf)
             self._counters[row].tx_frames += nf
 
@@ -476,10 +478,11 @@ class KinematicWire:
         interval: np.ndarray,
         next_due: np.ndarray,
         ends: np.ndarray,
+        sent: np.ndarray,
     ) -> int:
         args = (
             self.state, kin, self.vp, self.links, seq, interval, next_due, LAYOUT_HEAD,
-            LAYOUT_ITEMS, self.out, ends,
+            LAYOUT_ITEMS, self.out, ends, sent,
         )  # fmt: skip
         status = tick_kernel(DEPS_STAMP, t, *args)
         if status == STATUS_STALE:
