@@ -114,7 +114,7 @@ class Emulator:
         start_unix = time.time()
         opened: list[Link] = []
         specs = [cfg.links(i) for i in range(cfg.n_vehicles)]
-        self.wire = KinematicWire(self.fleet.state, sum(len(s) for s in specs))
+        self.wire = KinematicWire(self.fleet.state, self.fleet.omega, sum(len(s) for s in specs))
         try:
             for i in range(cfg.n_vehicles):
                 links = [make_link(spec) for spec in specs[i]]

@@ -7,8 +7,6 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from fcdapf_mav.control.api import Behaviour
 from fcdapf_mav.emulator import telemetry as tm
 from fcdapf_mav.emulator.modes import ModeKind
@@ -36,7 +34,8 @@ def fill_snapshot(v: EmulatedVehicle, s: tm.Snapshot) -> None:
 
 def fill_kinematics(v: EmulatedVehicle, s: tm.Snapshot) -> None:
     """The fields of :data:`~fcdapf_mav.emulator.telemetry.KINEMATIC_FIELDS`: time, position
-    (local and geodetic), velocity, attitude and rates, home altitude, local validity, as the
+    (local and geodetic), velocity, attitude and rates, home altitude, local validity, GPS fix
+    and throttle, as the
     compiled telemetry computes them (``wire_kernel.kinematics``: one definition for the
     kinematic streams and the status streams that read motion). The high-rate streams
     (ATTITUDE at 100 Hz, ...) read only these, so the scheduler fills the rest only on the ticks
@@ -48,10 +47,11 @@ def fill_kinematics(v: EmulatedVehicle, s: tm.Snapshot) -> None:
     (
         s.t_s, boot_ms, usec, unix_usec, s.north_m, s.east_m, s.down_m, s.vn_m_s, s.ve_m_s,
         s.vd_m_s, s.roll_rad, s.pitch_rad, s.yaw_rad, s.p_rad_s, s.q_rad_s, s.r_rad_s, lat_e7,
-        lon_e7, s.alt_amsl_m, s.home_alt_m, local_valid,
+        lon_e7, s.alt_amsl_m, s.home_alt_m, local_valid, gps_fix, satellites, throttle,
     ) = v.wire.refresh(v.fleet.index, v.t_s).tolist()  # fmt: skip
     s.boot_ms, s.usec, s.unix_usec = int(boot_ms), int(usec), int(unix_usec)
     s.lat_e7, s.lon_e7, s.local_valid = int(lat_e7), int(lon_e7), local_valid != 0.0
+    s.gps_fix, s.satellites, s.throttle_pct = int(gps_fix), int(satellites), int(throttle)
 
 
 def fill_status(v: EmulatedVehicle, s: tm.Snapshot) -> None:
@@ -73,11 +73,7 @@ def fill_status(v: EmulatedVehicle, s: tm.Snapshot) -> None:
     ready = v.position_valid
     not_ready = tm.SENSORS_PRESENT & ~tm.SENSORS_NOT_READY
     s.sensors_health = tm.SENSORS_PRESENT if ready else not_ready
-    s.gps_fix = 3 if ready else 1
-    s.satellites = 12 if ready else 3
     battery(v, s)
-    omega = v.fleet.omega[0]
-    s.throttle_pct = min(100, int(100.0 * float(np.dot(omega, omega)) / v.omega_max_sq))
     dropped = v.dropped_total()
     received = max(1, v.counters.rx_frames + dropped)
     s.errors_comm = dropped

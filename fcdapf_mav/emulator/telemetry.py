@@ -122,7 +122,7 @@ class Snapshot:
 KV_FIELDS: tuple[str, ...] = (
     "t_s", "boot_ms", "usec", "unix_usec", "north_m", "east_m", "down_m", "vn_m_s", "ve_m_s",
     "vd_m_s", "roll_rad", "pitch_rad", "yaw_rad", "p_rad_s", "q_rad_s", "r_rad_s", "lat_e7",
-    "lon_e7", "alt_amsl_m", "home_alt_m", "local_valid",
+    "lon_e7", "alt_amsl_m", "home_alt_m", "local_valid", "gps_fix", "satellites", "throttle_pct",
 )  # fmt: skip
 """The Snapshot's kinematic fields in the order of ``wire_kernel``'s kinematic vector
 (``KV_*``)."""
@@ -159,37 +159,6 @@ def enc_sys_status(s: Snapshot) -> list:
     ]
 
 
-def enc_gps_raw_int(s: Snapshot) -> list:
-    """GPS_RAW_INT (24): a perfect 3D fix at the true position."""
-    speed = math.hypot(s.vn_m_s, s.ve_m_s)
-    cog = round(math.degrees(math.atan2(s.ve_m_s, s.vn_m_s)) * 100.0) % 36000
-    return [
-        s.usec,
-        s.gps_fix,
-        s.lat_e7,
-        s.lon_e7,
-        int(s.alt_amsl_m * 1000.0),
-        80,
-        120,
-        int(speed * 100.0),
-        cog if speed > 0.2 else UINT16_MAX,
-        s.satellites,
-        int(s.alt_amsl_m * 1000.0),
-        300,
-        500,
-        100,
-        0,
-        0,
-    ]
-
-
-def enc_vfr_hud(s: Snapshot) -> list:
-    """VFR_HUD (74): no wind, so airspeed = groundspeed."""
-    speed = math.hypot(s.vn_m_s, s.ve_m_s)
-    heading = round(math.degrees(s.yaw_rad)) % 360
-    return [speed, speed, heading, s.throttle_pct, s.alt_amsl_m, -s.vd_m_s]
-
-
 def enc_battery_status(s: Snapshot) -> list:
     """BATTERY_STATUS (147): pack voltage in cell 0 (cells not measured), hJ energy."""
     volts = [int(s.batt_voltage_v * 1000.0)] + [UINT16_MAX] * 9
@@ -214,18 +183,6 @@ def enc_battery_status(s: Snapshot) -> list:
 def enc_extended_sys_state(s: Snapshot) -> list:
     """EXTENDED_SYS_STATE (245)."""
     return [s.vtol_state, s.landed_state]
-
-
-EKF_READY_FLAGS = 0x37F
-"""ArduPilot EKF_STATUS_FLAGS once converged: attitude, velocity (horizontal, vertical), position
-(horizontal relative / absolute, vertical absolute / AGL), predicted horizontal positions."""
-EKF_UNINITIALIZED = 0x400
-
-
-def enc_ekf_status_report(s: Snapshot) -> list:
-    """EKF_STATUS_REPORT (193, ArduPilot): converged after boot; variances small and constant."""
-    flags = EKF_READY_FLAGS if s.gps_fix >= 3 else EKF_UNINITIALIZED
-    return [flags, 0.02, 0.02, 0.02, 0.01, 0.0, 0.0]
 
 
 def enc_home_position(s: Snapshot) -> list:
@@ -270,18 +227,18 @@ STREAMS: tuple[StreamDef, ...] = (
     StreamDef("HEARTBEAT", enc_heartbeat, 1.0, 1.0),
     StreamDef("SYS_STATUS", enc_sys_status, 5.0, 0.0),
     StreamDef("SYSTEM_TIME", wk.encoder("SYSTEM_TIME"), 1.0, 0.0, status=False),
-    StreamDef("GPS_RAW_INT", enc_gps_raw_int, 10.0, 0.0),
+    StreamDef("GPS_RAW_INT", wk.encoder("GPS_RAW_INT"), 10.0, 0.0, status=False),
     StreamDef("ATTITUDE", wk.encoder("ATTITUDE"), 100.0, 0.0, status=False),
     StreamDef("ATTITUDE_QUATERNION", wk.encoder("ATTITUDE_QUATERNION"), 50.0, 0.0, status=False),
     StreamDef("LOCAL_POSITION_NED", wk.encoder("LOCAL_POSITION_NED"), 30.0, 0.0, status=False),
     StreamDef("GLOBAL_POSITION_INT", wk.encoder("GLOBAL_POSITION_INT"), 50.0, 0.0, status=False),
-    StreamDef("VFR_HUD", enc_vfr_hud, 10.0, 0.0),
+    StreamDef("VFR_HUD", wk.encoder("VFR_HUD"), 10.0, 0.0, status=False),
     StreamDef("ALTITUDE", wk.encoder("ALTITUDE"), 10.0, 0.0, status=False),
     StreamDef("BATTERY_STATUS", enc_battery_status, 0.5, 0.0),
     StreamDef("EXTENDED_SYS_STATE", enc_extended_sys_state, 5.0, 0.0),
     StreamDef("HOME_POSITION", enc_home_position, 0.5, 0.0),
     StreamDef("POSITION_TARGET_LOCAL_NED", enc_position_target_local_ned, 10.0, 0.0),
-    StreamDef("EKF_STATUS_REPORT", enc_ekf_status_report, 0.0, 0.0),
+    StreamDef("EKF_STATUS_REPORT", wk.encoder("EKF_STATUS_REPORT"), 0.0, 0.0, status=False),
     StreamDef("TIMESYNC", wk.encoder("TIMESYNC"), 10.0, 0.1, status=False),
 )
 if tuple(d.name for d in STREAMS if not d.status) != wk.KIN_STREAMS:  # pragma: no cover

@@ -134,6 +134,7 @@ class EmulatedVehicle(Outbound):
             self.home.alt_m,
             config.boot_time_s,
             flavour.local_position_before_ready,
+            4.0 * config.airframe.omega_max**2,  # all four rotors at full speed: throttle 100 %
         )
         self.counters = VehicleCounters()
         self._wire_rows: list[int] = []
@@ -165,8 +166,6 @@ class EmulatedVehicle(Outbound):
         self._snap = tm.Snapshot()
         self._snap_t = -1.0
         self._snap_status_t = -1.0
-        self.omega_max_sq = 4.0 * config.airframe.omega_max**2
-        """Largest sum of squared rotor speeds (rad^2/s^2): VFR_HUD throttle 100 %."""
 
     def set_signing(self, state: SigningState | None) -> None:
         """Install (or, with None, remove) the signing state; while it is on, only a verified

@@ -2,9 +2,12 @@
 one call per scheduler tick.
 
 The streams that read only a vehicle's clock and motion (``StreamDef.status`` False:
-:data:`KIN_STREAMS`) are most of what a PX4-like vehicle sends: at PX4's onboard rates 251 of its
-about 290 frames per vehicle-second. Encoded one frame at a time in Python they cost about 5 us
-each and were the emulator's largest cost at full speed; here they cost well under one.
+:data:`KIN_STREAMS`; the GPS fix and the throttle follow from them) are most of what a PX4-like
+vehicle sends: at PX4's onboard rates 271 of its about 290 frames per vehicle-second. Encoded one
+frame at a time in Python they cost about 5 us each and were the emulator's largest cost at full
+speed; here they cost well under one. What stays in Python reads modes, health, battery or the
+setpoint: HEARTBEAT, SYS_STATUS, BATTERY_STATUS, EXTENDED_SYS_STATE, HOME_POSITION,
+POSITION_TARGET_LOCAL_NED.
 
 What is defined here, once:
 
@@ -52,16 +55,20 @@ if TYPE_CHECKING:
 
 KIN_STREAMS: tuple[str, ...] = (
     "SYSTEM_TIME",
+    "GPS_RAW_INT",
     "ATTITUDE",
     "ATTITUDE_QUATERNION",
     "LOCAL_POSITION_NED",
     "GLOBAL_POSITION_INT",
+    "VFR_HUD",
     "ALTITUDE",
+    "EKF_STATUS_REPORT",
     "TIMESYNC",
 )
 """The kinematic streams, in ``telemetry.STREAMS`` order (also their order on the wire in a
 tick)."""
-S_SYSTEM_TIME, S_ATTITUDE, S_ATT_Q, S_LOCAL_POS, S_GLOBAL_POS, S_ALTITUDE, S_TIMESYNC = range(7)
+S_SYSTEM_TIME, S_GPS, S_ATTITUDE, S_ATT_Q, S_LOCAL_POS, S_GLOBAL_POS = range(6)
+S_VFR_HUD, S_ALTITUDE, S_EKF, S_TIMESYNC = range(6, 10)
 N_KIN = len(KIN_STREAMS)
 
 # kinematic vector of a vehicle (float64; the integers are exact)
@@ -69,11 +76,18 @@ KV_T, KV_BOOT_MS, KV_USEC, KV_UNIX_USEC = 0, 1, 2, 3
 KV_N, KV_E, KV_D, KV_VN, KV_VE, KV_VD = 4, 5, 6, 7, 8, 9
 KV_ROLL, KV_PITCH, KV_YAW, KV_P, KV_Q, KV_R = 10, 11, 12, 13, 14, 15
 KV_LAT_E7, KV_LON_E7, KV_ALT, KV_HOME_ALT, KV_LOCAL_VALID = 16, 17, 18, 19, 20
-NKV = 21
+KV_GPS_FIX, KV_SATELLITES, KV_THROTTLE = 21, 22, 23
+NKV = 24
+
+EKF_READY_FLAGS = 0x37F
+"""ArduPilot EKF_STATUS_FLAGS once converged: attitude, velocity (horizontal, vertical), position
+(horizontal relative / absolute, vertical absolute / AGL), predicted horizontal positions."""
+EKF_UNINITIALIZED = 0x400
 
 # per-vehicle constants
 VP_LAT0, VP_LON0, VP_ALT0, VP_START_UNIX, VP_HOME_ALT, VP_BOOT_S, VP_LOCAL_EARLY = range(7)
-NVP = 7
+VP_OMEGA_MAX_SQ = 7
+NVP = 8
 
 # per-link table
 LT_VEHICLE, LT_SYSID, LT_COMPID, LT_SIGNED = range(4)
@@ -177,11 +191,17 @@ LINK_CAPACITY = N_KIN * MAX_FRAME
 
 # --- compiled ------------------------------------------------------------------------------------
 @njit(cache=True)
-def kinematics(state: np.ndarray, i: int, t: float, vp: np.ndarray, kin: np.ndarray) -> None:
+def kinematics(
+    state: np.ndarray, omega: np.ndarray, i: int, t: float, vp: np.ndarray, kin: np.ndarray
+) -> None:
     """Vehicle ``i``'s kinematic vector at vehicle time ``t`` into ``kin[i]``. A non-finite state
     (its physics failed) leaves the motion fields as they were: the vehicle keeps reporting the
     last state it had, at the current time. (A finite state large enough to overflow the sum is
-    far outside any map, and held too.)"""
+    far outside any map, and held too.)
+
+    Besides motion and clock it holds two quantities that follow from them: the GPS fix (a
+    perfect 3D fix with 12 satellites once the boot time has passed, no fix with 3 before) and
+    the throttle (per cent of the largest sum of squared rotor speeds)."""
     k = kin[i]
     c = vp[i]
     k[KV_T] = t
@@ -189,7 +209,16 @@ def kinematics(state: np.ndarray, i: int, t: float, vp: np.ndarray, kin: np.ndar
     k[KV_USEC] = int(t * 1e6)
     k[KV_UNIX_USEC] = int((c[VP_START_UNIX] + t) * 1e6)
     k[KV_HOME_ALT] = c[VP_HOME_ALT]
-    k[KV_LOCAL_VALID] = 1.0 if (t >= c[VP_BOOT_S] or c[VP_LOCAL_EARLY] != 0.0) else 0.0
+    ready = t >= c[VP_BOOT_S]
+    k[KV_LOCAL_VALID] = 1.0 if (ready or c[VP_LOCAL_EARLY] != 0.0) else 0.0
+    k[KV_GPS_FIX] = 3.0 if ready else 1.0
+    k[KV_SATELLITES] = 12.0 if ready else 3.0
+    w = omega[i]
+    w2 = 0.0
+    for j in range(w.shape[0]):
+        w2 += w[j] * w[j]
+    if math.isfinite(w2):
+        k[KV_THROTTLE] = min(100, int(100.0 * w2 / c[VP_OMEGA_MAX_SQ]))
     row = state[i]
     total = 0.0
     for j in range(row.shape[0]):
@@ -217,6 +246,27 @@ def stream_values(s: int, k: np.ndarray, vf: np.ndarray, vi: np.ndarray) -> bool
     if s == S_SYSTEM_TIME:  # Unix time of the vehicle clock, time since boot
         vi[0] = np.int64(k[KV_UNIX_USEC])
         vi[1] = boot
+    elif s == S_GPS:  # a perfect fix at the true position (once booted)
+        speed = math.hypot(k[KV_VN], k[KV_VE])
+        alt_mm = int(k[KV_ALT] * 1000.0)
+        vi[0] = np.int64(k[KV_USEC])
+        vi[1] = np.int64(k[KV_GPS_FIX])
+        vi[2] = np.int64(k[KV_LAT_E7])
+        vi[3] = np.int64(k[KV_LON_E7])
+        vi[4] = alt_mm
+        vi[5], vi[6] = 80, 120  # eph, epv (cm)
+        vi[7] = int(speed * 100.0)
+        cog = round(math.degrees(math.atan2(k[KV_VE], k[KV_VN])) * 100.0) % 36000
+        vi[8] = cog if speed > 0.2 else 65535  # course over ground unknown at a standstill
+        vi[9] = np.int64(k[KV_SATELLITES])
+        vi[10] = alt_mm  # alt_ellipsoid: the model's geoid is the ellipsoid
+        vi[11], vi[12], vi[13], vi[14], vi[15] = 300, 500, 100, 0, 0  # accuracies (mm, mm/s)
+    elif s == S_VFR_HUD:  # no wind: airspeed = groundspeed
+        speed = math.hypot(k[KV_VN], k[KV_VE])
+        vf[0], vf[1] = speed, speed
+        vi[2] = round(math.degrees(k[KV_YAW])) % 360
+        vi[3] = np.int64(k[KV_THROTTLE])
+        vf[4], vf[5] = k[KV_ALT], -k[KV_VD]
     elif s == S_ATTITUDE:  # Euler angles (rad), body rates (rad/s)
         vi[0] = boot
         for j in range(6):
@@ -252,6 +302,9 @@ def stream_values(s: int, k: np.ndarray, vf: np.ndarray, vi: np.ndarray) -> bool
         vf[1], vf[2], vf[3], vf[4] = alt, alt, -k[KV_D], rel
         vf[5] = math.nan
         vf[6] = max(rel, 0.0)
+    elif s == S_EKF:  # ArduPilot: converged once booted; variances small and constant
+        vi[0] = EKF_READY_FLAGS if k[KV_GPS_FIX] >= 3.0 else EKF_UNINITIALIZED
+        vf[1], vf[2], vf[3], vf[4], vf[5], vf[6] = 0.02, 0.02, 0.02, 0.01, 0.0, 0.0
     elif s == S_TIMESYNC:  # a request: tc1 = 0, ts1 = vehicle time (ns); clients answer it
         vi[0] = 0
         vi[1] = np.int64(k[KV_USEC]) * 1000
@@ -331,6 +384,7 @@ def tick_kernel(
     stamp: int,
     t: float,
     state: np.ndarray,
+    omega: np.ndarray,
     kin: np.ndarray,
     vp: np.ndarray,
     links: np.ndarray,
@@ -350,7 +404,7 @@ def tick_kernel(
     if stamp != DEPS_STAMP:
         return STATUS_STALE
     for i in range(state.shape[0]):
-        kinematics(state, i, t, vp, kin)
+        kinematics(state, omega, i, t, vp, kin)
     vf = np.zeros(items.shape[1])
     vi = np.zeros(items.shape[1], dtype=np.int64)
     reached = t + 1e-9
@@ -393,9 +447,10 @@ class KinematicWire:
     its schedule rows).
     """
 
-    def __init__(self, state: np.ndarray, n_links: int) -> None:
+    def __init__(self, state: np.ndarray, omega: np.ndarray, n_links: int) -> None:
         n = state.shape[0]
         self.state = state
+        self.omega = omega
         self.kin = np.zeros((n, NKV))
         self.vp = np.zeros((n, NVP))
         self.links = np.zeros((n_links, 4), dtype=np.int64)
@@ -418,12 +473,14 @@ class KinematicWire:
         home_alt_m: float,
         boot_time_s: float,
         local_before_ready: bool,
+        omega_max_sq: float,
     ) -> None:
-        """Vehicle ``i``'s constants: local origin, clock start, home altitude, boot time, and
-        whether LOCAL_POSITION_NED is sent before the boot time has passed."""
+        """Vehicle ``i``'s constants: local origin, clock start, home altitude, boot time,
+        whether LOCAL_POSITION_NED is sent before the boot time has passed, and the sum of
+        squared rotor speeds (rad^2/s^2) at full throttle."""
         self.vp[i] = (
             origin.lat_deg, origin.lon_deg, origin.alt_m, start_unix_s, home_alt_m, boot_time_s,
-            1.0 if local_before_ready else 0.0,
+            1.0 if local_before_ready else 0.0, omega_max_sq,
         )  # fmt: skip
 
     def add_link(self, link: Link, vehicle: int, sysid: int, compid: int, counters: Any) -> int:
@@ -444,7 +501,7 @@ class KinematicWire:
 
     def refresh(self, i: int, t: float) -> np.ndarray:
         """Vehicle ``i``'s kinematic vector at ``t`` (computed now; the row of :attr:`kin`)."""
-        kinematics(self.state, i, t, self.vp, self.kin)
+        kinematics(self.state, self.omega, i, t, self.vp, self.kin)
         return self.kin[i]
 
     def compile(self) -> None:
@@ -481,7 +538,7 @@ class KinematicWire:
         sent: np.ndarray,
     ) -> int:
         args = (
-            self.state, kin, self.vp, self.links, seq, interval, next_due, LAYOUT_HEAD,
+            self.state, self.omega, kin, self.vp, self.links, seq, interval, next_due, LAYOUT_HEAD,
             LAYOUT_ITEMS, self.out, ends, sent,
         )  # fmt: skip
         status = tick_kernel(DEPS_STAMP, t, *args)

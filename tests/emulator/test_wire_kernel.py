@@ -105,10 +105,16 @@ def test_kernel_frames_are_the_codec_frames(name: str, case: str):
         assert signed == frame_v2(p.msgid, p.crc_extra, p.pack(values), seq, 42, 1, _signer())
 
 
-def _wire(state: np.ndarray, origin: GeoPoint, boot_s: float = 0.0) -> wk.KinematicWire:
-    w = wk.KinematicWire(state, 0)
+OMEGA_MAX = 1000.0
+
+
+def _wire(
+    state: np.ndarray, origin: GeoPoint, boot_s: float = 0.0, omega: np.ndarray | None = None
+) -> wk.KinematicWire:
+    omega = np.full((state.shape[0], 4), 500.0) if omega is None else omega
+    w = wk.KinematicWire(state, omega, 0)
     for i in range(state.shape[0]):
-        w.add_vehicle(i, origin, 1.7e9 + 0.25, origin.alt_m + 1.5, boot_s, False)
+        w.add_vehicle(i, origin, 1.7e9 + 0.25, origin.alt_m + 1.5, boot_s, False, 4 * OMEGA_MAX**2)
     return w
 
 
@@ -135,6 +141,8 @@ def test_kinematics_are_the_python_conversions():
         motion += [row[PHI], row[THETA], row[PSI], row[9], row[10], row[11]]
         assert k[wk.KV_N : wk.KV_R + 1] == motion
         assert k[wk.KV_HOME_ALT] == origin.alt_m + 1.5
+        assert k[wk.KV_THROTTLE] == 25  # every rotor at half speed
+        assert (k[wk.KV_GPS_FIX], k[wk.KV_SATELLITES]) == (3, 12)
 
 
 def test_a_non_finite_state_keeps_the_last_motion_at_the_current_time():
@@ -142,10 +150,13 @@ def test_a_non_finite_state_keeps_the_last_motion_at_the_current_time():
     state[0, :3] = (10.0, -5.0, -3.0)
     w = _wire(state, GeoPoint(47.0, 8.0, 400.0), boot_s=2.0)
     before = w.refresh(0, 1.0).copy()
-    assert before[wk.KV_LOCAL_VALID] == 0.0  # before the boot time
+    assert before[wk.KV_LOCAL_VALID] == 0.0  # before the boot time: no local position, no fix
+    assert (before[wk.KV_GPS_FIX], before[wk.KV_SATELLITES]) == (1, 3)
     state[0, 4] = math.nan
+    w.omega[0, 2] = math.inf
     after = w.refresh(0, 3.0)
     assert after[wk.KV_T] == 3.0 and after[wk.KV_LOCAL_VALID] == 1.0
+    assert after[wk.KV_THROTTLE] == before[wk.KV_THROTTLE] == 25
     assert after[wk.KV_N : wk.KV_ALT + 1].tolist() == before[wk.KV_N : wk.KV_ALT + 1].tolist()
 
 
@@ -158,6 +169,10 @@ def _snapshot(**fields: float) -> tm.Snapshot:
 
 def test_stream_values_say_what_the_messages_mean():
     enc = tm.STREAMS_BY_NAME
+    moving = {
+        "vn_m_s": 3.0, "ve_m_s": 4.0, "vd_m_s": -1.25, "yaw_rad": math.pi / 2,
+        "lat_e7": 473977420, "lon_e7": 85455940, "alt_amsl_m": 491.0,
+    }  # fmt: skip
     s = _snapshot(
         north_m=1.0, east_m=2.0, down_m=-3.0, vn_m_s=400.0, ve_m_s=-0.5, vd_m_s=-1.25,
         roll_rad=0.1, pitch_rad=-0.2, yaw_rad=-0.5, p_rad_s=0.01, q_rad_s=0.02, r_rad_s=0.03,
@@ -176,6 +191,13 @@ def test_stream_values_say_what_the_messages_mean():
     alt = enc["ALTITUDE"].encode(s)
     assert alt[:5] == [12_345_000, 491.0, 491.0, 3.0, 3.0] and math.isnan(alt[5])
     assert alt[6] == 3.0
+    assert enc["VFR_HUD"].encode(_snapshot(**{**moving, "throttle_pct": 57})) == [
+        5.0, 5.0, 90, 57, 491.0, 1.25,
+    ]  # fmt: skip
+    gps = enc["GPS_RAW_INT"].encode(_snapshot(**moving, gps_fix=3, satellites=12))
+    assert gps[:11] == [12_345_000, 3, 473977420, 85455940, 491000, 80, 120, 500, 5313, 12, 491000]
+    still = enc["GPS_RAW_INT"].encode(_snapshot(vn_m_s=0.1, gps_fix=1, satellites=3))
+    assert (still[1], still[8], still[9]) == (1, 65535, 3)  # no fix; no course at a standstill
     s.local_valid = False
     assert enc["LOCAL_POSITION_NED"].encode(s) is None
 
