@@ -278,12 +278,15 @@ def main() -> None:
         *was,
         *lines,
         "",
-        "Where the time goes at full speed: the compiled controller + RK4 step, telemetry",
-        "encoding (each message's fields gathered to wire order and packed by `struct` in C, one",
-        "CRC call per frame) and `sendto`; a vehicle's status fields (modes, battery, health) are",
-        "filled only on the ticks a status stream is due, its motion on every tick something is",
-        "(`docs/performance-model.md` has the physics alone). Datagrams carry several frames, as",
-        "PX4 does, which keeps `sendto` calls to about one per link per tick.",
+        "Where the time goes at full speed, per 10 ms tick of 3 vehicles (measured in-process,",
+        "no profiler): the compiled controller + RK4 step (about 10 us), the mode logic and",
+        "failsafes of each vehicle (about 4 us), the compiled telemetry call that schedules,",
+        "encodes and frames every link's kinematic streams (`emulator/wire_kernel.py`: 271 of the",
+        "about 290 frames per vehicle-second at PX4's rates; 2 us with nothing due, 7-8 us with",
+        "frames), the status streams still encoded in Python (HEARTBEAT, SYS_STATUS, battery,",
+        "home, setpoint echo: about 20 frames per vehicle-second, about 5 us each with their",
+        "status snapshot) and `sendto`. Datagrams carry several frames, as PX4 does: one",
+        "`sendto` per link per scheduler pass of up to 8 ticks.",
     ]
     write_page("emulator", "\n".join(text), table, cmd, facts)
 

@@ -16,7 +16,8 @@ Vehicle time advances only in ticks of ``tick_s`` (``steps_per_tick`` physics st
 With the wall clock the target vehicle time is ``speedup`` x elapsed wall time; if the emulator
 falls more than ``max_lag_s`` behind it stops trying to catch up (``lag_resets``: from there
 it is one pass behind) instead of bursting. With the manual clock time moves only inside
-``advance(seconds)`` (lockstep tests).
+``advance(seconds)``, which runs the passes in the caller's thread (lockstep: no hand-over to
+the scheduler thread and back per advance); the scheduler thread then only reads and answers.
 
 All state is touched under ``self.lock`` (held by the scheduler for each pass, released while it
 waits), so other threads may read vehicles through ``vehicle_status`` or ``with emu.lock``; what
@@ -194,9 +195,10 @@ class Emulator:
         """Current vehicle time (s)."""
         return self._ticks * self.config.tick_s
 
-    def advance(self, seconds: float, timeout_s: float = 60.0) -> float:
-        """Manual clock: run ``seconds`` of vehicle time (rounded to ticks) and return the new
-        vehicle time. ``EmulatorStateError`` with the wall clock, before start, or on timeout."""
+    def advance(self, seconds: float) -> float:
+        """Manual clock: run ``seconds`` of vehicle time (rounded to ticks) in the calling thread
+        and return the new vehicle time. ``EmulatorStateError`` with the wall clock, before
+        start, or once the emulator stopped."""
         if self.config.clock != "manual":
             raise EmulatorStateError("Emulator.advance(): only with clock='manual'")
         if not self.running:
@@ -204,19 +206,29 @@ class Emulator:
         if not math.isfinite(seconds) or seconds < 0:
             raise ValueError(f"advance(seconds={seconds!r}): expected a finite number >= 0")
         n = round(seconds / self.config.tick_s)
-        deadline = time.monotonic() + timeout_s
         with self._time_cv:
             self._manual_target_ticks = max(self._manual_target_ticks, self._ticks) + n
             target = self._manual_target_ticks
-            self._wake()
-            while self._ticks < target:
-                left = deadline - time.monotonic()
-                if left <= 0 or not self.running:
+        # The passes run here, in the caller's thread: no hand-over to the scheduler thread and
+        # back for every advance (with the manual clock that thread only reads and answers).
+        while True:
+            with self._time_cv:
+                if self._ticks >= target:
+                    break
+                if not self.running:
                     raise EmulatorStateError(
                         f"advance({seconds}): reached {self.time_s:.3f} s of "
-                        f"{target * self.config.tick_s:.3f} s"
+                        f"{target * self.config.tick_s:.3f} s: the emulator stopped"
                     )
-                self._time_cv.wait(min(left, MAX_WAIT_S))
+                by_sock = self._sockets()
+                try:
+                    readable = select.select(list(by_sock), [], [], 0.0)[0]
+                except (OSError, ValueError):  # a socket closed under us during stop()
+                    readable = []
+                self._pass(readable, by_sock, target)
+            listener = self.pass_listener
+            if listener is not None:
+                listener()
         return self.time_s
 
     def wait_for(
@@ -316,7 +328,6 @@ class Emulator:
     def _loop(self) -> None:
         cfg = self.config
         tick = cfg.tick_s
-        steps = cfg.steps_per_tick
         manual = cfg.clock == "manual"
         speedup = cfg.speedup
         max_lag_ticks = max(1, round(cfg.max_lag_s / tick))
@@ -324,10 +335,7 @@ class Emulator:
         anchor_ticks = 0
         timeout = 0.0
         while not self._stop.is_set():
-            by_sock: dict[Any, Link] = {}
-            for link, _ in self._links:
-                for s in link.sockets():
-                    by_sock[s] = link
+            by_sock = self._sockets()
             try:
                 readable, _, _ = select.select([self._wake_r, *by_sock], [], [], timeout)
             except (OSError, ValueError):  # a socket closed under us during stop()
@@ -337,10 +345,9 @@ class Emulator:
             if self._wake_r in readable:
                 self._drain_wakeups()
             with self._time_cv:
-                self._passes += 1
-                self._read(readable, by_sock)
-                if manual:
-                    target = self._manual_target_ticks
+                if manual:  # read and answer; the ticks run in advance()
+                    self._pass(readable, by_sock, self._ticks)
+                    timeout = MAX_WAIT_S
                 else:
                     elapsed = time.perf_counter() - anchor_wall
                     target = anchor_ticks + int(elapsed * speedup / tick + 1e-9)
@@ -353,25 +360,37 @@ class Emulator:
                         anchor_wall = time.perf_counter() - catch_up * tick / speedup
                         anchor_ticks = self._ticks
                         target = self._ticks + catch_up
-                n = 0
-                while self._ticks < target and n < MAX_TICKS_PER_PASS:
-                    self._tick(tick, steps)
-                    n += 1
-                for link, _ in self._links:
-                    link.flush()
-                if manual:
-                    self._time_cv.notify_all()
-                behind = self._ticks < target
-                if behind:
-                    timeout = 0.0
-                elif manual:
-                    timeout = MAX_WAIT_S
-                else:
-                    due_wall = anchor_wall + ((self._ticks + 1 - anchor_ticks) * tick) / speedup
-                    timeout = min(MAX_WAIT_S, max(0.0, due_wall - time.perf_counter()))
+                    self._pass(readable, by_sock, target)
+                    if self._ticks < target:  # behind
+                        timeout = 0.0
+                    else:
+                        due_wall = anchor_wall + ((self._ticks + 1 - anchor_ticks) * tick) / speedup
+                        timeout = min(MAX_WAIT_S, max(0.0, due_wall - time.perf_counter()))
             listener = self.pass_listener
             if manual and listener is not None:
                 listener()
+
+    def _sockets(self) -> dict[Any, Link]:
+        """Every socket to wait on, and its link."""
+        by_sock: dict[Any, Link] = {}
+        for link, _ in self._links:
+            for s in link.sockets():
+                by_sock[s] = link
+        return by_sock
+
+    def _pass(self, readable: list[Any], by_sock: dict[Any, Link], target: int) -> None:
+        """One scheduler pass, under the lock: read ``readable`` (and answer), run the ticks
+        up to ``target`` (at most ``MAX_TICKS_PER_PASS``), flush every link."""
+        self._passes += 1
+        self._read(readable, by_sock)
+        tick, steps = self.config.tick_s, self.config.steps_per_tick
+        n = 0
+        while self._ticks < target and n < MAX_TICKS_PER_PASS:
+            self._tick(tick, steps)
+            n += 1
+        for link, _ in self._links:
+            link.flush()
+        self._time_cv.notify_all()
 
     def _wake(self) -> None:
         try:
