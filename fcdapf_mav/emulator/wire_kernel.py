@@ -313,6 +313,13 @@ def stream_values(s: int, k: np.ndarray, vf: np.ndarray, vi: np.ndarray) -> bool
     return True
 
 
+@njit(cache=True)
+def compiled_stamp() -> int:
+    """:data:`DEPS_STAMP` as the cached code was compiled with (see :meth:`KinematicWire.compile`:
+    numba's disk cache watches only this file, not the sources it inlines)."""
+    return DEPS_STAMP
+
+
 @njit(inline="always")
 def _crc(b: int, crc: int) -> int:
     tmp = (b ^ crc) & 0xFF
@@ -505,12 +512,28 @@ class KinematicWire:
         return self.kin[i]
 
     def compile(self) -> None:
-        """Compile (or load from numba's cache) the kernel before the scheduler runs it: a call
-        on copies, with nothing due, that changes nothing."""
-        self._call(
-            0.0, self.kin.copy(), self.seq.copy(), np.zeros_like(self.interval),
-            self.next_due.copy(), self.ends.copy(), self.sent.copy(),
-        )  # fmt: skip
+        """Compile (or load from numba's cache) every compiled function before the scheduler
+        runs them: calls on copies, with nothing due, that change nothing. If the cache was
+        built from other sources of the inlined modules (:data:`DEPS_STAMP`), recompile all."""
+        kin = self.kin.copy()
+        vf = np.zeros(MAX_VALUES)
+        vi = np.zeros(MAX_VALUES, dtype=np.int64)
+        buf = np.zeros(MAX_FRAME, dtype=np.uint8)
+
+        def warm() -> None:
+            self._call(
+                0.0, kin, self.seq.copy(), np.zeros_like(self.interval), self.next_due.copy(),
+                self.ends.copy(), self.sent.copy(),
+            )  # fmt: skip
+            if self.state.shape[0]:
+                kinematics(self.state, self.omega, 0, 0.0, self.vp, kin)
+            stream_values(S_ATTITUDE, kin[0] if len(kin) else np.zeros(NKV), vf, vi)
+            write_frame(buf, 0, S_ATTITUDE, LAYOUT_HEAD, LAYOUT_ITEMS, vf, vi, 0, 1, 1, False)
+
+        warm()
+        if compiled_stamp() != DEPS_STAMP:  # pragma: no cover - only after editing geo/units
+            for f in (compiled_stamp, kinematics, stream_values, write_frame, tick_kernel):
+                f.recompile()
 
     def tick(self, t: float) -> None:
         """Send every due kinematic frame of tick time ``t``: queued on its link after what the
