@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import time
 from pathlib import Path
 
@@ -147,6 +148,34 @@ def _two_processes(n_each: int, rates: dict[str, float], seconds: float) -> list
         return [j.get(timeout=seconds * 10 + 120) for j in jobs]
 
 
+def cpu_per_vehicle_s(n: int, rates: dict[str, float], seconds: float, repeats: int) -> float:
+    """Processor seconds per vehicle second of ``n`` flying vehicles on the manual clock: the
+    best of ``repeats`` ``advance(seconds)``. Other processes on a shared machine stretch the
+    wall clock, not this (the noise-proof twin of the ratios)."""
+    emu = Emulator(_config(n, 1.0, rates).with_changes(clock="manual"))
+    emu.start()
+    try:
+        _fly_all(emu)
+        emu.advance(0.5)
+        best = math.inf
+        for _ in range(repeats):
+            c0 = time.process_time()
+            emu.advance(seconds)
+            best = min(best, time.process_time() - c0)
+    finally:
+        emu.stop()
+    return best / seconds
+
+
+CPU_CASES = (
+    ("cpu3_px4", 3, False, 5.0, 5),
+    ("cpu3_10", 3, True, 5.0, 5),
+    ("cpu250_px4", LADDER[-1], False, 2.0, 3),
+    ("cpu250_10", LADDER[-1], True, 2.0, 3),
+)
+"""(key, vehicles, 10 Hz per stream instead of PX4's rates, seconds per advance, advances)."""
+
+
 def measure(seconds: float) -> dict:
     """Every figure of the page, as plain numbers (what ``--json-out`` writes)."""
     print("real-time capacity, 10 Hz per stream:")
@@ -165,7 +194,13 @@ def measure(seconds: float) -> dict:
     r1 = run(1, 1000.0, {}, seconds)
     for label, r in (("3 vehicles", r3), ("3 vehicles, 10 Hz", r3_10), ("1 vehicle", r1)):
         print(f"  {label}: ratio {r['ratio']:.1f}x  CPU {100 * r['cpu']:.0f}%", flush=True)
+    print("processor time per vehicle second, manual clock:")
+    cpu = {}
+    for key, n, ten, secs, repeats in CPU_CASES:
+        cpu[key] = cpu_per_vehicle_s(n, ten_hz() if ten else {}, secs, repeats)
+        print(f"  {key}: {cpu[key]:.4f} s per vehicle-s", flush=True)
     return {
+        **cpu,
         "ten_hz": {"best": n10, "rows": rows10},
         "px4": {"best": npx4, "rows": rows_px4},
         "pair": pair,
@@ -180,6 +215,15 @@ def _pair_text(pair: list[dict[str, float]]) -> str:
     ratios = " / ".join(f"{r['ratio']:.3f}" for r in pair)
     cpus = " / ".join(f"{100 * r['cpu']:.0f} %" for r in pair)
     return f"{'**held**' if held else 'not held'} (ratios {ratios}; {cpus} of a core each)"
+
+
+def _cpu_text(cpu_s: float) -> str:
+    x = 1.0 / cpu_s
+    return (
+        f"{1e3 * cpu_s:.2f} ms (**{x:.0f}x** on one core)"
+        if x >= 10
+        else (f"{1e3 * cpu_s:.0f} ms ({x:.1f}x on one core)")
+    )
 
 
 def _ratio_text(r: dict[str, float]) -> str:
@@ -249,6 +293,17 @@ def main() -> None:
             "-",
         ),
     ]
+    for key, n, ten, _, _ in CPU_CASES:
+        if key not in now or (base is not None and key not in base):
+            continue  # a baseline run by an older version of this script
+        table.append(
+            (
+                f"processor time per vehicle second, manual clock, {n} vehicles, "
+                + ("10 Hz per stream" if ten else "PX4 default rates"),
+                both(key, _cpu_text),
+                ">= 200x (1 vehicle s in <= 5 ms)" if key == "cpu3_px4" else "-",
+            )
+        )
     lines = ["| measurement | result | target |", "| --- | --- | --- |"]
     lines += [f"| {w} | {m} | {t} |" for w, m, t in table]
     print("\n".join(lines))
@@ -277,6 +332,10 @@ def main() -> None:
         "",
         *was,
         *lines,
+        "",
+        "The processor-time rows run the same fleets on the manual clock (`advance()`), best",
+        "of several runs: what another process on a shared machine does not move, unlike the",
+        "wall-clock ratios above it.",
         "",
         "Where the time goes at full speed, per 10 ms tick of 3 vehicles (measured in-process,",
         "no profiler): the compiled controller + RK4 step (about 10 us), the mode logic and",
