@@ -35,11 +35,8 @@ def fill_snapshot(v: EmulatedVehicle, s: tm.Snapshot) -> None:
 def fill_kinematics(v: EmulatedVehicle, s: tm.Snapshot) -> None:
     """The fields of :data:`~fcdapf_mav.emulator.telemetry.KINEMATIC_FIELDS`: time, position
     (local and geodetic), velocity, attitude and rates, home altitude, local validity, GPS fix
-    and throttle, as the
-    compiled telemetry computes them (``wire_kernel.kinematics``: one definition for the
-    kinematic streams and the status streams that read motion). The high-rate streams
-    (ATTITUDE at 100 Hz, ...) read only these, so the scheduler fills the rest only on the ticks
-    a status stream is due.
+    and throttle, as the compiled telemetry computes them (``wire_kernel.kinematics``: one
+    definition for the compiled streams and the status streams that read motion).
 
     A vehicle whose physics failed (a non-finite state, counted in ``physics_errors``; the
     fleet no longer integrates it) keeps reporting the last state it had, at the current time.

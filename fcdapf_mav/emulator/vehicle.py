@@ -37,7 +37,7 @@ from fcdapf_mav.emulator.modes import FlightMode, ModeKind
 from fcdapf_mav.emulator.outbound import Outbound
 from fcdapf_mav.emulator.params import ParamSetError, ParamTable
 from fcdapf_mav.emulator.setpoints import Setpoint
-from fcdapf_mav.emulator.snapshot import fill_kinematics, fill_status
+from fcdapf_mav.emulator.snapshot import fill_snapshot
 from fcdapf_mav.geo import GeoPoint, ned_to_geodetic
 from fcdapf_mav.state import PSI, X
 
@@ -165,7 +165,6 @@ class EmulatedVehicle(Outbound):
         self._param_queue: deque[tuple[Link, int]] = deque()
         self._snap = tm.Snapshot()
         self._snap_t = -1.0
-        self._snap_status_t = -1.0
 
     def set_signing(self, state: SigningState | None) -> None:
         """Install (or, with None, remove) the signing state; while it is on, only a verified
@@ -390,17 +389,11 @@ class EmulatedVehicle(Outbound):
                     self._emit(link, s.packer, values)
 
     # --- telemetry ------------------------------------------------------------------------------
-    def snapshot(self, status: bool = True) -> tm.Snapshot:
-        """This vehicle now, in MAVLink units (cached per vehicle time). ``status=False``: only
-        the kinematic fields are current (``tm.KINEMATIC_FIELDS``; what the high-rate streams
-        read), the others may be from an earlier tick."""
-        t = self.t_s
-        if self._snap_t != t:
-            fill_kinematics(self, self._snap)
-            self._snap_t = t
-        if status and self._snap_status_t != t:
-            fill_status(self, self._snap)
-            self._snap_status_t = t
+    def snapshot(self) -> tm.Snapshot:
+        """This vehicle now, in MAVLink units (cached per vehicle time)."""
+        if self._snap_t != self.t_s:
+            fill_snapshot(self, self._snap)
+            self._snap_t = self.t_s
         return self._snap
 
     def dropped_total(self) -> int:

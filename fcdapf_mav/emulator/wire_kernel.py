@@ -101,8 +101,6 @@ _IS_FLOAT = (T_F32, T_F64)
 
 HEADER_LEN = 10
 FRAME_OVERHEAD = HEADER_LEN + 2
-STATUS_STALE = -2
-"""The compiled kernel was built against other sources (stale numba cache): recompile."""
 
 
 def _deps_stamp() -> int:
@@ -388,7 +386,6 @@ def write_frame(
 
 @njit(cache=True)
 def tick_kernel(
-    stamp: int,
     t: float,
     state: np.ndarray,
     omega: np.ndarray,
@@ -407,9 +404,7 @@ def tick_kernel(
     """Every vehicle's kinematics at ``t``, then each link's kinematic streams that are due, framed
     into ``out[link]``: ``ends[link, 0]`` frames, the j-th ending at ``ends[link, j]``. A stream's
     schedule advances as ``telemetry.StreamTable.due``'s does. Returns the number of links that
-    sent, each listed in ``sent`` as (link, frames, bytes); or ``STATUS_STALE``."""
-    if stamp != DEPS_STAMP:
-        return STATUS_STALE
+    sent, each listed in ``sent`` as (link, frames, bytes)."""
     for i in range(state.shape[0]):
         kinematics(state, omega, i, t, vp, kin)
     vf = np.zeros(items.shape[1])
@@ -519,18 +514,14 @@ class KinematicWire:
         vf = np.zeros(MAX_VALUES)
         vi = np.zeros(MAX_VALUES, dtype=np.int64)
         buf = np.zeros(MAX_FRAME, dtype=np.uint8)
-
-        def warm() -> None:
-            self._call(
-                0.0, kin, self.seq.copy(), np.zeros_like(self.interval), self.next_due.copy(),
-                self.ends.copy(), self.sent.copy(),
-            )  # fmt: skip
-            if self.state.shape[0]:
-                kinematics(self.state, self.omega, 0, 0.0, self.vp, kin)
-            stream_values(S_ATTITUDE, kin[0] if len(kin) else np.zeros(NKV), vf, vi)
-            write_frame(buf, 0, S_ATTITUDE, LAYOUT_HEAD, LAYOUT_ITEMS, vf, vi, 0, 1, 1, False)
-
-        warm()
+        self._call(
+            0.0, kin, self.seq.copy(), np.zeros_like(self.interval), self.next_due.copy(),
+            self.ends.copy(), self.sent.copy(),
+        )  # fmt: skip
+        if self.state.shape[0]:
+            kinematics(self.state, self.omega, 0, 0.0, self.vp, kin)
+        stream_values(S_ATTITUDE, kin[0] if len(kin) else np.zeros(NKV), vf, vi)
+        write_frame(buf, 0, S_ATTITUDE, LAYOUT_HEAD, LAYOUT_ITEMS, vf, vi, 0, 1, 1, False)
         if compiled_stamp() != DEPS_STAMP:  # pragma: no cover - only after editing geo/units
             for f in (compiled_stamp, kinematics, stream_values, write_frame, tick_kernel):
                 f.recompile()
@@ -564,13 +555,7 @@ class KinematicWire:
             self.state, self.omega, kin, self.vp, self.links, seq, interval, next_due, LAYOUT_HEAD,
             LAYOUT_ITEMS, self.out, ends, sent,
         )  # fmt: skip
-        status = tick_kernel(DEPS_STAMP, t, *args)
-        if status == STATUS_STALE:
-            tick_kernel.recompile()
-            status = tick_kernel(DEPS_STAMP, t, *args)
-        if status == STATUS_STALE:  # pragma: no cover - recompiling always refreshes the stamp
-            raise RuntimeError("wire_kernel: compiled kernel does not match its sources")
-        return status
+        return tick_kernel(t, *args)
 
     @staticmethod
     def _signed(block: bytes, ends: list[int], signing: SigningState) -> bytes:
