@@ -95,9 +95,11 @@ class Emulator:
         self._wake_w: socket.socket | None = None
         self._traffic_epoch_s = self.config.traffic_epoch_s
         self._traffic_next_s = 0.0
-        self.pass_listener: Callable[[], None] | None = None
-        """Manual clock: called after every scheduler pass (its replies and telemetry sent),
-        outside the lock, so a lockstep driver learns of the pass without polling."""
+        self._io_cv = threading.Condition(self.lock)
+        """Notified when the links are handed back to the scheduler thread, or at stop."""
+        self._caller_io = False
+        """Manual clock: the scheduler thread leaves the links to :meth:`advance` and
+        :meth:`serve` (see :meth:`hand_io_to_caller`)."""
 
     # --- lifecycle -------------------------------------------------------------------------------
     def start(self) -> Emulator:
@@ -161,6 +163,7 @@ class Emulator:
             self._wake()
             with self._time_cv:
                 self._time_cv.notify_all()
+                self._io_cv.notify_all()
             thread.join(timeout_s)
             if thread.is_alive():  # pragma: no cover - the loop waits at most MAX_WAIT_S
                 log.error("emulator: scheduler did not stop within %.1f s", timeout_s)
@@ -226,10 +229,45 @@ class Emulator:
                 except (OSError, ValueError):  # a socket closed under us during stop()
                     readable = []
                 self._pass(readable, by_sock, target)
-            listener = self.pass_listener
-            if listener is not None:
-                listener()
         return self.time_s
+
+    def serve(self, wait_s: float = 0.0) -> bool:
+        """Manual clock: read and answer what arrived on every link, in the calling thread,
+        without moving time (a scheduler pass of no ticks: the replies are flushed before it
+        returns). Waits up to ``wait_s`` (wall) for a link to become readable; returns whether
+        it read any bytes or accepted a client. ``EmulatorStateError`` as for :meth:`advance`."""
+        if self.config.clock != "manual":
+            raise EmulatorStateError("Emulator.serve(): only with clock='manual'")
+        if not self.running:
+            raise EmulatorStateError("Emulator.serve(): the emulator is not running")
+        by_sock = self._sockets()
+        try:
+            readable = select.select(list(by_sock), [], [], max(0.0, wait_s))[0]
+        except (OSError, ValueError):  # a socket closed under us during stop()
+            return False
+        if not readable:
+            return False
+        with self._time_cv:
+            links = {id(by_sock[s]): by_sock[s].counters for s in readable}.values()
+            before = sum(c.rx_bytes + c.clients_accepted for c in links)
+            self._pass(readable, by_sock, self._ticks)
+            return sum(c.rx_bytes + c.clients_accepted for c in links) != before
+
+    def hand_io_to_caller(self, to_caller: bool = True) -> None:
+        """Manual clock: from now on only :meth:`advance` and :meth:`serve` read and answer the
+        links, in their caller's thread, and the scheduler thread leaves them alone (until
+        called again with ``to_caller=False``).
+
+        For a driver that owns every instant (the ground station's lockstep): what its threads
+        send waits in the sockets until the driver serves it, at the same vehicle time, and no
+        thread wakes for each datagram to take the interpreter lock from the sender."""
+        if self.config.clock != "manual":
+            raise EmulatorStateError("Emulator.hand_io_to_caller(): only with clock='manual'")
+        with self._time_cv:
+            self._caller_io = bool(to_caller)
+            self._io_cv.notify_all()
+        if self._wake_w is not None:
+            self._wake()
 
     def wait_for(
         self, predicate: Callable[[Emulator], bool], timeout_s: float, poll_s: float = 0.01
@@ -335,6 +373,11 @@ class Emulator:
         anchor_ticks = 0
         timeout = 0.0
         while not self._stop.is_set():
+            if self._caller_io:  # the caller reads and answers (hand_io_to_caller)
+                with self._time_cv:
+                    while self._caller_io and not self._stop.is_set():
+                        self._io_cv.wait()
+                continue
             by_sock = self._sockets()
             try:
                 readable, _, _ = select.select([self._wake_r, *by_sock], [], [], timeout)
@@ -345,6 +388,8 @@ class Emulator:
             if self._wake_r in readable:
                 self._drain_wakeups()
             with self._time_cv:
+                if manual and self._caller_io:  # handed over while this thread waited
+                    continue
                 if manual:  # read and answer; the ticks run in advance()
                     self._pass(readable, by_sock, self._ticks)
                     timeout = MAX_WAIT_S
@@ -366,9 +411,6 @@ class Emulator:
                     else:
                         due_wall = anchor_wall + ((self._ticks + 1 - anchor_ticks) * tick) / speedup
                         timeout = min(MAX_WAIT_S, max(0.0, due_wall - time.perf_counter()))
-            listener = self.pass_listener
-            if manual and listener is not None:
-                listener()
 
     def _sockets(self) -> dict[Any, Link]:
         """Every socket to wait on, and its link."""

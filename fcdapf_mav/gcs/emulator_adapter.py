@@ -57,6 +57,9 @@ LOCKSTEP_TICK_S = 0.01
 """The emulator's scheduler tick (``EmulatorConfig.tick_s`` default): the telemetry period the
 runner asks for in lockstep, one LOCAL_POSITION_NED per tick."""
 LOCKSTEP_WAIT_S = 10.0
+SERVE_WAIT_WALL_S = 1.0
+"""Lockstep: wall seconds the driver waits for bytes a link sent to reach the emulator's socket
+(on loopback they are there when the send returns: a backstop)."""
 """Lockstep: wall seconds to wait for a tick's telemetry or a setpoint's application."""
 TRAFFIC_WAIT_EPOCH_S = 1.0e9
 """Traffic epoch before the planning start: far ahead, so every target waits at its first
@@ -133,6 +136,14 @@ class EmulatorHandle:
     """Geodetic position of the map origin (``fcdapf_mav.geo.GeoPoint``)."""
     pacer: Pacer | None = field(default=None)
     """Lockstep only: advances the manual clock outside the planning phase."""
+    max_batch_ticks: int = field(default=0, init=False)
+    """Ticks one scheduler pass runs before it flushes: the longest step that no client sees
+    half of (the emulator's ``MAX_TICKS_PER_PASS``)."""
+
+    def __post_init__(self) -> None:
+        from fcdapf_mav.emulator.emulator import MAX_TICKS_PER_PASS
+
+        self.max_batch_ticks = MAX_TICKS_PER_PASS
 
     @property
     def lockstep(self) -> bool:
@@ -210,14 +221,6 @@ class EmulatorHandle:
         """The emulator's scheduler tick (s): the step of its manual clock."""
         return float(self.emulator.config.tick_s)
 
-    @property
-    def max_batch_ticks(self) -> int:
-        """Ticks one scheduler pass runs before it flushes: the longest step that no client
-        sees half of."""
-        from fcdapf_mav.emulator.emulator import MAX_TICKS_PER_PASS
-
-        return MAX_TICKS_PER_PASS
-
     def io_settled(self, links: list[CountedLink]) -> bool:
         """Every byte between the ground station's ``links`` (link ``i`` talks to vehicle
         ``i``) and the emulator arrived and was handled: each link handled all its vehicle's
@@ -230,9 +233,22 @@ class EmulatorHandle:
                     return False
         return True
 
-    def on_pass(self, callback: Callable[[], None] | None) -> None:
-        """Call ``callback()`` after every scheduler pass of the manual clock (None: stop)."""
-        self.emulator.pass_listener = callback
+    def serve_sent(self, links: list[CountedLink]) -> bool:
+        """Read and answer, in the calling thread and at the current vehicle time, what
+        ``links`` sent the emulator and it has not read yet (waiting up to
+        :data:`SERVE_WAIT_WALL_S` for bytes still on their way); whether it read any."""
+        with self.emulator.lock:
+            behind = any(
+                self.emulator.vehicles[i].links[0].counters.rx_bytes != link.tx_bytes_sent
+                for i, link in enumerate(links)
+            )
+        return behind and self.emulator.serve(SERVE_WAIT_WALL_S)
+
+    def drive_io(self, on: bool) -> None:
+        """The lockstep driver reads and answers the emulator's links itself from now on
+        (``on``; its advances and :meth:`serve_sent`), or hands them back to the emulator's
+        scheduler thread."""
+        self.emulator.hand_io_to_caller(on)
 
     def stop(self) -> None:
         """Stop the pacer and the emulator (idempotent on its side)."""

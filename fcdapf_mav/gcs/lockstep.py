@@ -12,6 +12,13 @@ ground station can act any more at the current instant:
 * every byte is where it was sent: each link has handled all the emulator sent it, and the
   emulator has read (and answered, in the same scheduler pass) all each link sent.
 
+The driver's thread does all of the emulator's work (``Emulator.hand_io_to_caller``): its
+advances, and a pass of no ticks that reads and answers what the links sent while time stood
+(one pass for the setpoints of a whole planning tick, where a reader thread of its own woke
+for each datagram and took the interpreter lock from the sender). An advance runs inside
+:func:`~fcdapf_mav.gcs.links.hub.burst`, so the link hub reads its flush to every link in one
+round.
+
 Then, in this order, the driver wakes the link hub when a schedule is due, then the waits
 whose predicate holds or whose deadline passed (each stage only once the previous one settled:
 a link's own re-send never races the runner's new setpoint), and when nobody is left to wake it
@@ -45,6 +52,8 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+
+from fcdapf_mav.gcs.links.hub import burst
 
 if TYPE_CHECKING:
     from fcdapf_mav.gcs.clock import Clock
@@ -89,7 +98,9 @@ class World(Protocol):
 
     def io_settled(self, links: list[CountedLink]) -> bool: ...
 
-    def on_pass(self, callback: Callable[[], None] | None) -> None: ...
+    def serve_sent(self, links: list[CountedLink]) -> bool: ...
+
+    def drive_io(self, on: bool) -> None: ...
 
 
 class WallPace:
@@ -250,12 +261,6 @@ class Lockstep:
         if not any((q.busy or q.pending) and not q.detached for q in self._parties):
             self._cv.notify_all()
 
-    def _pass_done(self) -> None:
-        """The emulator ended a scheduler pass (it read, answered and flushed): bytes may have
-        settled. Only worth a look when no party is busy (one going idle looks anyway)."""
-        with self._cv:
-            self._idle_notify()
-
     def poke(self) -> None:
         """Something outside the parties changed (an interrupt): look again."""
         with self._cv:
@@ -331,7 +336,7 @@ class Lockstep:
         self._links = list(links)
         if self.pace is not None:
             self.pace.restart(self.now_s())
-        self.world.on_pass(self._pass_done)
+        self.world.drive_io(True)
         self._thread = threading.Thread(target=self._loop, name="lockstep", daemon=True)
         self._thread.start()
 
@@ -344,7 +349,7 @@ class Lockstep:
         t, self._thread = self._thread, None
         if t is not None and t is not threading.current_thread():
             t.join(5.0)
-        self.world.on_pass(None)
+        self.world.drive_io(False)
 
     def _loop(self) -> None:
         tick = self.world.tick_s
@@ -360,7 +365,8 @@ class Lockstep:
                     self.pace.wait(self.now_s() + n * tick, self.now_s())
                 with self._cv:
                     self._now = self.world.vehicle_time_s() + n * tick  # before any reply
-                self.world.advance(n * tick)
+                with burst(self._links):  # the hub reads the pass's flush in one round
+                    self.world.advance(n * tick)
                 self.advances += 1
         except Exception:  # the emulator stopped under us (shutdown) or crashed
             if not self._stopping:
@@ -391,11 +397,12 @@ class Lockstep:
 
     def _step(self) -> str:
         active = [p for p in self._parties if not p.detached]
-        busy = [p.name for p in active if p.busy or p.pending]
-        if busy:
-            return "busy: " + ", ".join(busy)
+        for p in active:
+            if p.busy or p.pending:
+                return "busy: " + ", ".join(q.name for q in active if q.busy or q.pending)
         if not self.world.io_settled(self._links):
-            return "bytes in flight"
+            # what the links sent, the emulator reads and answers here (this thread serves it)
+            return "woke" if self.world.serve_sent(self._links) else "bytes in flight"
         now = self.now_s() + EPS_S
         woke = False
         for p in active:  # stage 1: the links' own schedule (heartbeat, check, stream)

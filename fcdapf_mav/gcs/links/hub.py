@@ -85,6 +85,10 @@ def burst(links: Iterable[Any]) -> Iterator[None]:
     got their setpoint later by a varying amount: the jitter of the setpoint interval at 100
     vehicles. The hubs are taken in one fixed order (no two callers can deadlock)."""
     hubs = {id(h): h for link in links if (h := getattr(link, "hub", None)) is not None}
+    if len(hubs) == 1:  # the built-in emulator's vehicles: one hub, no ExitStack per tick
+        with next(iter(hubs.values())).burst_lock:
+            yield
+        return
     with ExitStack() as stack:
         for key in sorted(hubs):
             stack.enter_context(hubs[key].burst_lock)
@@ -206,6 +210,9 @@ class LinkHub:
             if not ready and not no_fd:
                 continue
             with self.burst_lock:
+                # what else arrived while this thread waited for the lock (a burst of sends to
+                # many links, the lockstep emulator's flush): read in this round too
+                ready = self._ready_now(ready)
                 now = clock.now_s()  # one reading for every link read in this round
                 for fd in ready:
                     link = fds.get(fd)
@@ -235,6 +242,13 @@ class LinkHub:
             else:
                 ready.append(fd)
         return ready
+
+    def _ready_now(self, ready: list[int]) -> list[int]:
+        """``ready`` and the link descriptors readable now (no wait), each once, in order."""
+        more = [fd for fd, _ in self._poller.poll(0) if fd != self._wake_r.fileno()]
+        if not more:
+            return ready
+        return list(dict.fromkeys([*ready, *more]))
 
     def _poller_for(self, fds: tuple[int, ...]) -> Any:
         """A ``poll`` object over ``fds`` and the wake-up socket (rebuilt when they change)."""
