@@ -5,26 +5,27 @@ hand time over by events, never by polling or wall-clock waits.
 the one thread that advances the emulator's manual clock. Time moves only when nothing in the
 ground station can act any more at the current instant:
 
-* every *party* (the runner's thread, each vehicle's worker, the link hub's thread) waits: a
-  worker in :func:`~fcdapf_mav.gcs.clock.wait_until` (its predicate false, its deadline ahead),
-  the hub (:mod:`~fcdapf_mav.gcs.links.hub`) in its ``poll`` (every link's next heartbeat /
-  check / stream slot ahead), and no party has work handed to it that it has not taken;
+* every *party* (the runner's thread, each vehicle's worker) waits in
+  :func:`~fcdapf_mav.gcs.clock.wait_until` (its predicate false, its deadline ahead);
 * every byte is where it was sent: each link has handled all the emulator sent it, and the
   emulator has read (and answered, in the same scheduler pass) all each link sent.
 
-The driver's thread does all of the emulator's work (``Emulator.hand_io_to_caller``): its
-advances, and a pass of no ticks that reads and answers what the links sent while time stood
-(one pass for the setpoints of a whole planning tick, where a reader thread of its own woke
-for each datagram and took the interpreter lock from the sender). An advance runs inside
-:func:`~fcdapf_mav.gcs.links.hub.burst`, so the link hub reads its flush to every link in one
-round.
+The driver's thread does the I/O of both sides itself, so that nothing waits for a thread to
+wake for a datagram:
 
-Then, in this order, the driver wakes the link hub when a schedule is due, then the waits
-whose predicate holds or whose deadline passed (each stage only once the previous one settled:
-a link's own re-send never races the runner's new setpoint), and when nobody is left to wake it
-advances the emulator to the next deadline (at most one emulator scheduler pass of ticks, which
-ends in one flush). Every reaction therefore happens at a vehicle instant fixed by the flight
-alone: the same flight bit for bit on every run, as fast as the threads can hand over.
+* the ground station's links: it serves their hubs (:meth:`LinkHub.serve_round
+  <fcdapf_mav.gcs.links.hub.LinkHub.serve_round>`: each link's due heartbeat, link check and
+  setpoint re-send, then what arrived) every time it looks;
+* the emulator (``Emulator.hand_io_to_caller``): its advances, and a pass of no ticks that
+  reads and answers what the links sent while time stood (one pass for the setpoints of a whole
+  planning tick).
+
+Then, once all that settled, it lets the waits go on whose predicate holds or whose deadline
+passed (a link's own re-send never races the runner's new setpoint), and when nobody is left to
+wake it advances the emulator to the next deadline (at most one emulator scheduler pass of
+ticks, which ends in one flush). Every reaction therefore happens at a vehicle instant fixed by
+the flight alone: the same flight bit for bit on every run, as fast as the threads can hand
+over.
 
 Parties are explicit: a thread that acts on the vehicles must be one, or the driver might
 advance while it is busy. Threads that are not (a background failsafe) still work: their waits
@@ -51,22 +52,24 @@ import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 from fcdapf_mav.gcs.links.hub import burst
 
 if TYPE_CHECKING:
     from fcdapf_mav.gcs.clock import Clock
+    from fcdapf_mav.gcs.links.hub import LinkHub
 
 logger = logging.getLogger(__name__)
 
 EPS_S = 1e-6
 """Deadlines within this of the clock count as reached (well below one tick)."""
+IO_WAIT_WALL_S = 1.0
+"""Wall seconds the driver waits for bytes the emulator sent to reach a link's socket (on
+loopback they are there when the send returns: a backstop)."""
 STALL_WALL_S = 10.0
 """Wall seconds the driver waits for the ground station to settle before it warns and advances
 anyway (a datagram lost, a thread dead): the backstop, never the hand-off."""
-LINK_BACKSTOP_WALL_S = 1.0
-"""Wall seconds a waiting link thread sleeps at most without data or a wake-up."""
 PACE_REANCHOR_WALL_S = 0.5
 """Paced: behind the pace by more than this (wall s), the pace restarts from now."""
 
@@ -141,15 +144,12 @@ class Party:
         "done",
         "event",
         "failed",
-        "is_link",
         "name",
-        "pending",
         "predicate",
         "stop",
-        "wake",
     )
 
-    def __init__(self, name: str, is_link: bool = False) -> None:
+    def __init__(self, name: str) -> None:
         self.name = name
         self.busy = True
         self.done = False
@@ -159,11 +159,6 @@ class Party:
         self.deadline_s = math.inf
         self.stop: threading.Event | None = None
         self.event = threading.Event()
-        self.wake: Callable[[], None] | None = None
-        self.is_link = is_link
-        self.pending = False
-        """Work was handed to it (:meth:`Lockstep.hand_over`) that it has not taken yet: it
-        counts as busy, whatever it is waiting in."""
 
 
 class Lockstep:
@@ -183,6 +178,7 @@ class Lockstep:
         self._parties: list[Party] = []
         self._local = threading.local()
         self._links: list[CountedLink] = []
+        self._hubs: list[LinkHub] = []
         self._t0 = world.vehicle_time_s()
         self._now = self._t0
         self._thread: threading.Thread | None = None
@@ -199,10 +195,10 @@ class Lockstep:
         """The emulator's time is exact; telemetry adds nothing."""
 
     # ------------------------------------------------------------------ parties
-    def enter(self, name: str, is_link: bool = False) -> Party:
+    def enter(self, name: str) -> Party:
         """A new party, busy from now on: create it in the thread that starts the party's
         thread, so the driver cannot advance between the start and the party's first wait."""
-        p = Party(name, is_link)
+        p = Party(name)
         with self._cv:
             self._parties.append(p)
         return p
@@ -221,16 +217,11 @@ class Lockstep:
                 self._local.party = None
             self._cv.notify_all()
 
-    def hand_over(self, party: Party) -> None:
-        """Another thread gave ``party`` work (a link joined its hub): time does not move
-        until ``party`` calls :meth:`taken`, even if it is waiting right now."""
+    def drive_hub(self, hub: LinkHub) -> None:
+        """Serve ``hub`` (the links on this clock) from the driver's thread from now on."""
         with self._cv:
-            party.pending = True
-
-    def taken(self, party: Party) -> None:
-        """``party`` has taken the work handed to it (see :meth:`hand_over`)."""
-        with self._cv:
-            party.pending = False
+            self._hubs = [h for h in self._hubs if h.links] + [hub]
+            self._cv.notify_all()
 
     def current(self) -> Party | None:
         """The calling thread's party (None: not a party)."""
@@ -258,7 +249,7 @@ class Lockstep:
         """Under the lock, a party just went idle: wake the driver if it can act now, i.e. if
         no other party is still busy (while one is, the driver would only look and wait again:
         three link threads going idle one after the other were three wake-ups per advance)."""
-        if not any((q.busy or q.pending) and not q.detached for q in self._parties):
+        if not any(q.busy and not q.detached for q in self._parties):
             self._cv.notify_all()
 
     def poke(self) -> None:
@@ -312,23 +303,6 @@ class Lockstep:
             return
         while not predicate():
             self.party_wait(predicate, math.inf, wall_backstop_s=math.inf)
-
-    def link_wait(self, due_s: float, wake: Callable[[], None], block: Callable[[], Any]) -> Any:
-        """A link thread blocks in ``block()`` (its ``select``) until data arrives or the driver
-        calls ``wake()`` at ``due_s`` (its next scheduled send / check)."""
-        p = self.current()
-        if p is None:
-            return block()
-        with self._cv:
-            p.deadline_s, p.wake = due_s, wake
-            p.busy = False
-            self._idle_notify()
-        try:
-            return block()
-        finally:
-            with self._cv:
-                p.busy = True
-                p.deadline_s = math.inf
 
     # ------------------------------------------------------------------ the driver
     def start(self, links: Sequence[CountedLink]) -> None:
@@ -398,22 +372,22 @@ class Lockstep:
     def _step(self) -> str:
         active = [p for p in self._parties if not p.detached]
         for p in active:
-            if p.busy or p.pending:
-                return "busy: " + ", ".join(q.name for q in active if q.busy or q.pending)
+            if p.busy:
+                return "busy: " + ", ".join(q.name for q in active if q.busy)
+        for hub in self._hubs:  # the links' due slots, and what arrived (this thread serves)
+            hub.serve_round()
         if not self.world.io_settled(self._links):
             # what the links sent, the emulator reads and answers here (this thread serves it)
-            return "woke" if self.world.serve_sent(self._links) else "bytes in flight"
+            if self.world.serve_sent(self._links):
+                return "woke"
+            # what the emulator sent, still on its way to a link's socket
+            if any(hub.serve_round(IO_WAIT_WALL_S) for hub in self._hubs):
+                return "woke"
+            return "bytes in flight"
         now = self.now_s() + EPS_S
         woke = False
-        for p in active:  # stage 1: the links' own schedule (heartbeat, check, stream)
-            if p.is_link and p.deadline_s <= now and p.wake is not None:
-                p.busy = True
-                p.wake()
-                woke = True
-        if woke:
-            return "woke"
-        for p in active:  # stage 2: the waits
-            if not p.is_link and self._runnable(p, now):
+        for p in active:  # the waits
+            if self._runnable(p, now):
                 p.busy = True
                 p.event.set()
                 woke = True
@@ -437,7 +411,7 @@ class Lockstep:
         re-send is a keep-alive, and while planning the runner pushes every period).
         """
         deadline = min(
-            (p.deadline_s for p in self._parties if not p.detached and not p.is_link),
+            (p.deadline_s for p in self._parties if not p.detached),
             default=math.inf,
         )
         left = deadline - self.now_s()

@@ -16,9 +16,11 @@ on one clock and share one hub; external vehicles each run on their own vehicle 
 (``FleetClock.vehicle_clock``), so each real autopilot keeps a thread of its own and one
 vehicle's silence or slow serial port delays no other.
 
-Under the lockstep clock (:mod:`fcdapf_mav.gcs.lockstep`) the hub is one party of the driver,
-woken through a socket pair when its earliest slot is due; a link that joins a waiting hub is
-handed to it (``Lockstep.hand_over``), so time cannot move before the hub has served it once.
+Under the lockstep clock (:mod:`fcdapf_mav.gcs.lockstep`) the hub has no thread: the driver
+serves it (:meth:`LinkHub.serve_round`) in its own thread whenever it looks at the ground
+station, before it lets any wait go on or time move. Every slot and every datagram is thus served
+at the instant it belongs to, and an advance and the reading of its telemetry follow one another
+without a thread hand-over.
 
 One link's fault stays its own: an exception in its schedule or its receive path is logged and
 that link rests :data:`ERROR_BACKOFF_WALL_S` (wall) before it is served again; the others go on.
@@ -45,8 +47,6 @@ logger = logging.getLogger(__name__)
 
 NO_FD_POLL_WALL_S = 0.002
 """Transport without a file descriptor yet (TCP not connected): wall seconds between polls."""
-LINK_BACKSTOP_WALL_S = 1.0
-"""Lockstep: wall seconds a waiting hub sleeps at most without data or a wake-up."""
 WAIT_CAP_WALL_S = 0.02
 """Longest wall wait between two looks at the schedules (the clock's rate may change)."""
 DUE_SLACK_S = 1e-6
@@ -112,24 +112,24 @@ class LinkHub:
         self._wake_r, self._wake_w = socket.socketpair()
         self._wake_r.setblocking(False)
         self._wake_w.setblocking(False)
-        enter = getattr(clock, "enter", None)
-        # lockstep: the hub is a party, busy from before its thread starts until it waits
-        self._party: Any = enter(name, is_link=True) if enter is not None else None
-        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self._thread = threading.Thread(target=self._serve, name=name, daemon=True)
         self._poller: Any = None
         self._polled_fds: tuple[int, ...] = ()
+        drive = getattr(clock, "drive_hub", None)
+        self.driven = drive is not None
+        """Lockstep: the clock's driver serves this hub (:meth:`serve_round`); no thread."""
+        if drive is not None:
+            drive(self)
 
     # ----------------------------------------------------------------- membership
     def start(self) -> None:
-        self._thread.start()
+        if not self.driven:
+            self._thread.start()
 
     def add(self, link: LinkThread) -> None:
         """Serve ``link`` from the next round on (at once: the hub is woken)."""
         with self._lock:
             self._links.append(link)
-        hand_over = getattr(self.clock, "hand_over", None)
-        if self._party is not None and hand_over is not None and self._thread.is_alive():
-            hand_over(self._party)
         self.wake()
 
     def remove(self, link: LinkThread) -> None:
@@ -146,7 +146,7 @@ class LinkHub:
         if last:
             self._stop.set()
             self.wake()
-            if self._thread is not threading.current_thread():
+            if self._thread.is_alive() and self._thread is not threading.current_thread():
                 self._thread.join(timeout=2.0)
             for sock in (self._wake_r, self._wake_w):
                 sock.close()
@@ -165,53 +165,64 @@ class LinkHub:
             return list(self._links)
 
     # ----------------------------------------------------------------- the thread
-    def _run(self) -> None:
-        party = self._party
-        if party is not None:
-            self.clock.bind(party)  # type: ignore[attr-defined]
-        try:
-            self._serve()
-        finally:
-            if party is not None:
-                self.clock.leave(party)  # type: ignore[attr-defined]
+    def serve_round(self, wait_s: float = 0.0) -> bool:
+        """Lockstep (:attr:`driven`): one round in the caller's thread (the driver's): every
+        link's due slots, then what arrived, waiting up to ``wait_s`` (wall) for something to
+        read; whether any link was readable."""
+        if self._stop.is_set():
+            return False
+        with self._lock:
+            links = list(self._links)
+        with self.burst_lock:
+            now = self.clock.now_s()
+            fds, no_fd, _, _ = self._service_due(links, now)
+            events = self._poller_for(tuple(fds)).poll(max(0.0, wait_s) * 1000.0)
+            ready = [fd for fd, _ in events if fd in fds]
+            for fd in ready:
+                self._guarded(fds[fd], fds[fd]._receive, now)
+            for link in no_fd:
+                self._guarded(link, link._receive, now)
+        return bool(ready)
+
+    def _service_due(
+        self, links: list[LinkThread], now: float
+    ) -> tuple[dict[int, LinkThread], list[LinkThread], float, bool]:
+        """Under the burst lock: the due slots of ``links`` at ``now``; the links to read (by
+        descriptor, and those without one yet), the next slot, and whether a link rests."""
+        reached = now + DUE_SLACK_S
+        due = math.inf
+        fds: dict[int, LinkThread] = {}
+        no_fd: list[LinkThread] = []
+        resting = False
+        wall = time.monotonic()
+        for link in links:
+            if self._resting.get(id(link), 0.0) > wall:
+                resting = True
+                continue
+            link_due = link.due_s
+            if link_due <= reached:  # else nothing of its schedule is due: no call
+                link_due = self._guarded(link, link._service, now, default=math.inf)
+            due = min(due, link_due)
+            fd = link.link_fileno()
+            if fd is None:
+                no_fd.append(link)
+            else:
+                fds[fd] = link
+        return fds, no_fd, due, resting
 
     def _serve(self) -> None:
         clock = self.clock
-        party = self._party
-        link_wait = getattr(clock, "link_wait", None) if party is not None else None
-        taken = getattr(clock, "taken", None) if party is not None else None
         while not self._stop.is_set():
             with self._lock:
                 links = list(self._links)
-                if taken is not None:
-                    taken(party)  # every link handed over is in this round
-            fds: dict[int, LinkThread] = {}
-            no_fd: list[LinkThread] = []
-            resting = False
             with self.burst_lock:
-                now = clock.now_s()
-                reached = now + DUE_SLACK_S
-                due = math.inf
-                wall = time.monotonic()
-                for link in links:
-                    if self._resting.get(id(link), 0.0) > wall:
-                        resting = True
-                        continue
-                    link_due = link.due_s
-                    if link_due <= reached:  # else nothing of its schedule is due: no call
-                        link_due = self._guarded(link, link._service, now, default=math.inf)
-                    due = min(due, link_due)
-                    fd = link.link_fileno()
-                    if fd is None:
-                        no_fd.append(link)
-                    else:
-                        fds[fd] = link
-            ready = self._wait(fds, due, bool(no_fd) or resting, link_wait)
+                fds, no_fd, due, resting = self._service_due(links, clock.now_s())
+            ready = self._wait(fds, due, bool(no_fd) or resting)
             if not ready and not no_fd:
                 continue
             with self.burst_lock:
                 # what else arrived while this thread waited for the lock (a burst of sends to
-                # many links, the lockstep emulator's flush): read in this round too
+                # many links): read in this round too
                 ready = self._ready_now(ready)
                 now = clock.now_s()  # one reading for every link read in this round
                 for fd in ready:
@@ -221,20 +232,14 @@ class LinkHub:
                 for link in no_fd:
                     self._guarded(link, link._receive, now)
 
-    def _wait(
-        self, fds: dict[int, LinkThread], due: float, short: bool, link_wait: Any
-    ) -> list[int]:
+    def _wait(self, fds: dict[int, LinkThread], due: float, short: bool) -> list[int]:
         """Block until a link's socket is readable, the hub is woken or ``due`` (the earliest
         slot, clock time) comes; the readable link descriptors."""
         poller = self._poller_for(tuple(fds))
-        if link_wait is not None:
-            # lockstep: no timeout but the backstop; data or the driver wakes it
-            events = link_wait(due, self.wake, lambda: poller.poll(LINK_BACKSTOP_WALL_S * 1000))
-        else:
-            wait = wall_wait_s(self.clock, due - self.clock.now_s(), cap_s=WAIT_CAP_WALL_S)
-            if short:
-                wait = min(wait, NO_FD_POLL_WALL_S)
-            events = poller.poll(wait * 1000.0)
+        wait = wall_wait_s(self.clock, due - self.clock.now_s(), cap_s=WAIT_CAP_WALL_S)
+        if short:
+            wait = min(wait, NO_FD_POLL_WALL_S)
+        events = poller.poll(wait * 1000.0)
         ready = []
         for fd, _ in events:
             if fd == self._wake_r.fileno():
