@@ -2,16 +2,22 @@
 hand time over by events, never by polling or wall-clock waits.
 
 :class:`Lockstep` is the run's clock (the :class:`~fcdapf_mav.gcs.clock.Clock` protocol) and
-the one thread that advances the emulator's manual clock. Time moves only when nothing in the
-ground station can act any more at the current instant:
+the driver of the emulator's manual clock. Time moves only when nothing in the ground station can
+act any more at the current instant:
 
 * every *party* (the runner's thread, each vehicle's worker) waits in
   :func:`~fcdapf_mav.gcs.clock.wait_until` (its predicate false, its deadline ahead);
 * every byte is where it was sent: each link has handled all the emulator sent it, and the
   emulator has read (and answered, in the same scheduler pass) all each link sent.
 
-The driver's thread does the I/O of both sides itself, so that nothing waits for a thread to
-wake for a datagram:
+**Who drives.** The last party to wait drives, in its own thread, until it wakes a party (that
+one drives next, when it waits again): while planning, the runner is the only party, and its
+thread plans, advances the emulator and reads the telemetry with no thread hand-over at all.
+The driver's own thread (:meth:`Lockstep.start`) drives only when no party can: before the
+first wait, after a party left or detached. One thread at a time holds the role.
+
+The driver does the I/O of both sides itself, so that nothing waits for a thread to wake for a
+datagram:
 
 * the ground station's links: it serves their hubs (:meth:`LinkHub.serve_round
   <fcdapf_mav.gcs.links.hub.LinkHub.serve_round>`: each link's due heartbeat, link check and
@@ -183,6 +189,9 @@ class Lockstep:
         self._now = self._t0
         self._thread: threading.Thread | None = None
         self._stopping = False
+        self._driving = False
+        """A thread holds the driver's role (settles and advances): the last party to wait,
+        or the driver's own thread when no party can."""
         self.advances = 0
         self.stalls = 0
 
@@ -249,8 +258,19 @@ class Lockstep:
         """Under the lock, a party just went idle: wake the driver if it can act now, i.e. if
         no other party is still busy (while one is, the driver would only look and wait again:
         three link threads going idle one after the other were three wake-ups per advance)."""
-        if not any(q.busy and not q.detached for q in self._parties):
+        if not self._anyone_busy():
             self._cv.notify_all()
+
+    def _anyone_busy(self) -> bool:
+        return any(q.busy and not q.detached for q in self._parties)
+
+    def _take_role(self) -> bool:
+        """Under the lock: take the driver's role if nobody holds it and nobody is busy (the
+        caller then drives, :meth:`_drive`)."""
+        if self._driving or self._thread is None or self._stopping or self._anyone_busy():
+            return False
+        self._driving = True
+        return True
 
     def poke(self) -> None:
         """Something outside the parties changed (an interrupt): look again."""
@@ -290,7 +310,11 @@ class Lockstep:
                 p.predicate, p.deadline_s, p.stop = predicate, deadline, stop
                 p.event.clear()
                 p.busy = False
-                self._idle_notify()
+                drive = self._take_role()
+                if not drive:
+                    self._idle_notify()
+            if drive:  # the last party to wait drives, in its own thread (no hand-over)
+                self._drive()
             p.event.wait(None if math.isinf(wall_end) else max(0.0, wall_end - time.monotonic()))
             with self._cv:
                 p.busy = True
@@ -326,6 +350,19 @@ class Lockstep:
         self.world.drive_io(False)
 
     def _loop(self) -> None:
+        """The driver's own thread: drives whenever nobody else can (before the first wait,
+        after a party left or detached); the parties drive in their own threads otherwise."""
+        while True:
+            with self._cv:
+                while not self._stopping and not self._take_role():
+                    self._cv.wait()
+                if self._stopping:
+                    return
+            self._drive()
+
+    def _drive(self) -> None:
+        """Holding the driver's role: settle and advance until a party is woken (it takes the
+        role on when it waits again) or the driver stops; then give the role up."""
         tick = self.world.tick_s
         try:
             while True:
@@ -345,15 +382,24 @@ class Lockstep:
         except Exception:  # the emulator stopped under us (shutdown) or crashed
             if not self._stopping:
                 logger.exception("lockstep driver")
+            with self._cv:
+                self._stopping = True  # time cannot move any more: every wait ends on its own
+        finally:
+            with self._cv:
+                self._driving = False
+                self._cv.notify_all()
 
     def _settle(self) -> bool:
-        """Under the lock: wake whoever can act, until nobody can; False when stopping."""
+        """Under the lock: move the bytes and wake whoever can act. True when nobody can (time
+        may move), False when a party was woken or the driver stops."""
         wall_end = time.monotonic() + STALL_WALL_S
         while not self._stopping:
             state = self._step()
             if state == "quiet":
                 return True
             if state == "woke":
+                return False
+            if state == "moved":
                 continue
             left = wall_end - time.monotonic()
             if left <= 0:
@@ -379,10 +425,10 @@ class Lockstep:
         if not self.world.io_settled(self._links):
             # what the links sent, the emulator reads and answers here (this thread serves it)
             if self.world.serve_sent(self._links):
-                return "woke"
+                return "moved"
             # what the emulator sent, still on its way to a link's socket
             if any(hub.serve_round(IO_WAIT_WALL_S) for hub in self._hubs):
-                return "woke"
+                return "moved"
             return "bytes in flight"
         now = self.now_s() + EPS_S
         woke = False
