@@ -135,7 +135,7 @@ def _finite(*values: float) -> bool:
     return all(math.isfinite(v) for v in values)
 
 
-def _rejected(s: VehicleState, mtype: str) -> VehicleState:
+def _rejected(s: VehicleState, mtype: str) -> dict[str, object]:
     """Count a message with non-finite fields; the planner keeps the last good state."""
     if s.rejected % 100 == 0:  # the first of each hundred, so a broken sensor cannot flood the log
         logger.warning(
@@ -144,13 +144,22 @@ def _rejected(s: VehicleState, mtype: str) -> VehicleState:
             mtype,
             s.rejected + 1,
         )
-    return s.with_(rejected=s.rejected + 1)
+    return {"rejected": s.rejected + 1}
 
 
 def decode_into(
     s: VehicleState, msg: object, t_s: float, frame_offset_ne_m: tuple[float, float]
 ) -> VehicleState | None:
     """Fold one message from the vehicle into its state; None if the message is irrelevant."""
+    changes = decode_changes(s, msg, t_s, frame_offset_ne_m)
+    return None if changes is None else s.with_(**changes)
+
+
+def decode_changes(
+    s: VehicleState, msg: object, t_s: float, frame_offset_ne_m: tuple[float, float]
+) -> dict[str, object] | None:
+    """The fields of state ``s`` one message from the vehicle changes (for one
+    :meth:`VehicleState.with_` with the link's own counters); None if it is irrelevant."""
     mtype = msg.get_type()
     if mtype == "HEARTBEAT":
         if (
@@ -158,7 +167,7 @@ def decode_into(
             or msg.type == mavlink2.MAV_TYPE_GCS
         ):
             return None
-        return s.with_(
+        return dict(
             autopilot=msg.autopilot,
             mav_type=msg.type,
             base_mode=msg.base_mode,
@@ -171,14 +180,14 @@ def decode_into(
         if not _finite(msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz):
             return _rejected(s, mtype)
         pos = np.array([msg.x + frame_offset_ne_m[0], msg.y + frame_offset_ne_m[1], msg.z])
-        return s.with_(
+        return dict(
             pos_ned_m=pos,
             vel_ned_m_s=np.array([msg.vx, msg.vy, msg.vz]),
             local_t_s=t_s,
             local_boot_ms=int(msg.time_boot_ms),
         )
     if mtype == "GLOBAL_POSITION_INT":
-        return s.with_(
+        return dict(
             lat_deg=msg.lat * 1e-7,
             lon_deg=msg.lon * 1e-7,
             alt_amsl_m=msg.alt * 1e-3,
@@ -186,23 +195,23 @@ def decode_into(
             global_t_s=t_s,
         )
     if mtype == "GPS_RAW_INT":
-        return s.with_(gps_fix_type=msg.fix_type)
+        return dict(gps_fix_type=msg.fix_type)
     if mtype == "SYS_STATUS":
-        return s.with_(
+        return dict(
             sensors_present=msg.onboard_control_sensors_present,
             sensors_enabled=msg.onboard_control_sensors_enabled,
             sensors_health=msg.onboard_control_sensors_health,
             sys_status_seen=True,
         )
     if mtype == "EKF_STATUS_REPORT":
-        return s.with_(ekf_flags=msg.flags)
+        return dict(ekf_flags=msg.flags)
     if mtype == "EXTENDED_SYS_STATE":
-        return s.with_(landed_state=msg.landed_state)
+        return dict(landed_state=msg.landed_state)
     if mtype == "BATTERY_STATUS":
         e = msg.energy_consumed * 100.0 if msg.energy_consumed not in (-1,) else math.nan
-        return s.with_(battery_remaining_pct=msg.battery_remaining, energy_j=e)
+        return dict(battery_remaining_pct=msg.battery_remaining, energy_j=e)
     if mtype == "STATUSTEXT":
-        return s.with_(last_text=str(msg.text).rstrip("\x00"))
+        return dict(last_text=str(msg.text).rstrip("\x00"))
     return None
 
 

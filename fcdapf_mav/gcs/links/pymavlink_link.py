@@ -33,7 +33,7 @@ from fcdapf_mav.gcs.links import codec
 from fcdapf_mav.gcs.links.base import LinkConfig, Setpoint
 from fcdapf_mav.gcs.links.flight_waits import HEARTBEAT_EVIDENCE_S, FlightWaits
 from fcdapf_mav.gcs.safety import SetpointGuard
-from fcdapf_mav.gcs.telemetry import VehicleState, decode_into
+from fcdapf_mav.gcs.telemetry import VehicleState, decode_changes
 from fcdapf_mav.logs.tlog import TlogWriter
 
 logger = logging.getLogger(__name__)
@@ -100,10 +100,9 @@ class PymavlinkLink(FlightWaits):
                 self._acks.setdefault(msg.command, []).append((msg.result, now))
             elif mtype == "PARAM_VALUE":
                 self._params[codec.param_name(msg)] = float(msg.param_value)
-            new = decode_into(s, msg, now, self.frame_offset_ne_m)
-            if new is None:
-                new = s
-            self._state = new.with_(sysid=src, packets=s.packets + 1, lost=s.lost + lost)
+            changes = decode_changes(s, msg, now, self.frame_offset_ne_m) or {}
+            # one copy of the state per message, its changes and the link's counters together
+            self._state = s.with_(**changes, sysid=src, packets=s.packets + 1, lost=s.lost + lost)
             self._cond.notify_all()
 
     def _emit_setpoint(self, now: float) -> None:
