@@ -193,6 +193,9 @@ class Lockstep:
         """A thread holds the driver's role (settles and advances): the last party to wait,
         or the driver's own thread when no party can."""
         self.advances = 0
+        self.advances_by: dict[str, int] = {}
+        """Advances per thread that drove them: its party's name, ``lockstep`` for the
+        driver's own thread."""
         self.stalls = 0
 
     # ------------------------------------------------------------------ Clock protocol
@@ -364,6 +367,8 @@ class Lockstep:
         """Holding the driver's role: settle and advance until a party is woken (it takes the
         role on when it waits again) or the driver stops; then give the role up."""
         tick = self.world.tick_s
+        who = self.current()
+        name = who.name if who is not None else "lockstep"
         try:
             while True:
                 with self._cv:
@@ -379,6 +384,7 @@ class Lockstep:
                 with burst(self._links):  # the hub reads the pass's flush in one round
                     self.world.advance(n * tick)
                 self.advances += 1
+                self.advances_by[name] = self.advances_by.get(name, 0) + 1
         except Exception:  # the emulator stopped under us (shutdown) or crashed
             if not self._stopping:
                 logger.exception("lockstep driver")

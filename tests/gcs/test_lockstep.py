@@ -87,3 +87,6 @@ def test_lockstep_flies_the_same_flight_bit_for_bit(flights, tmp_path: Path) -> 
     assert first.result.min_separation_m == second.result.min_separation_m
     assert first.result.plan_ticks == second.result.plan_ticks
     assert first.runner.driver.advances == second.runner.driver.advances
+    # the last party to wait drives: every planning tick's advance ran in the runner's own
+    # thread, none handed over to the driver's
+    assert first.runner.driver.advances_by.get("runner", 0) >= first.result.plan_ticks
