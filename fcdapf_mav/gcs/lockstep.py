@@ -258,9 +258,9 @@ class Lockstep:
                 p.busy = True
 
     def _idle_notify(self) -> None:
-        """Under the lock, a party just went idle: wake the driver if it can act now, i.e. if
-        no other party is still busy (while one is, the driver would only look and wait again:
-        three link threads going idle one after the other were three wake-ups per advance)."""
+        """Under the lock, a party just went idle without taking the driver's role: wake the
+        role's holder (or the driver's own thread) if it can act now, i.e. if no other party is
+        still busy (while one is, it would only look and wait again)."""
         if not self._anyone_busy():
             self._cv.notify_all()
 
