@@ -36,7 +36,7 @@ def markdown(
     """The page and its headline rows, from the measured runs."""
     lines = [
         *page_head("Ground-station performance", "bench_gcs.py", cmd, facts),
-        "Every run is the real thing: `Runner` -> one pymavlink link (thread) per vehicle ->",
+        "Every run is the real thing: `Runner` -> one pymavlink link per vehicle (its hub) ->",
         "loopback UDP -> the built-in emulator (12-state model, PX4 flavour) in the same process,",
         "the planner ticking at 20 Hz, the run exporting its `.tlog` / CSV / summary / PNG at the",
         "end (included in the wall times). Setpoint intervals are measured from 0.5 s after the",
@@ -156,7 +156,8 @@ def lockstep_markdown(
         "summary and PNG. Speed-up = vehicle time / wall time. *paced*: the lockstep this",
         "replaced (`paced_lockstep=True`, still what MAVSDK links fly): a pacer at the speedup",
         "outside planning, the runner stepping the emulator and polling for telemetry while",
-        "planning. *driven*: `gcs.lockstep`, every hand-off an event.",
+        "planning. *driven*: `gcs.lockstep`, every hand-off an event, the last thread to wait",
+        "drives (while planning, the runner's thread alone plans, advances and reads).",
         "",
         "| lockstep | run | vehicle (s) | flight wall (s) | flight speed-up | run wall (s) "
         "| run speed-up | first formed (s) | min separation (m) |",
