@@ -57,9 +57,6 @@ LOCKSTEP_TICK_S = 0.01
 """The emulator's scheduler tick (``EmulatorConfig.tick_s`` default): the telemetry period the
 runner asks for in lockstep, one LOCAL_POSITION_NED per tick."""
 LOCKSTEP_WAIT_S = 10.0
-SERVE_WAIT_WALL_S = 1.0
-"""Lockstep: wall seconds the driver waits for bytes a link sent to reach the emulator's socket
-(on loopback they are there when the send returns: a backstop)."""
 """Lockstep: wall seconds to wait for a tick's telemetry or a setpoint's application."""
 TRAFFIC_WAIT_EPOCH_S = 1.0e9
 """Traffic epoch before the planning start: far ahead, so every target waits at its first
@@ -233,16 +230,16 @@ class EmulatorHandle:
                     return False
         return True
 
-    def serve_sent(self, links: list[CountedLink]) -> bool:
+    def serve_sent(self, links: list[CountedLink], wait_s: float) -> bool:
         """Read and answer, in the calling thread and at the current vehicle time, what
-        ``links`` sent the emulator and it has not read yet (waiting up to
-        :data:`SERVE_WAIT_WALL_S` for bytes still on their way); whether it read any."""
+        ``links`` sent the emulator and it has not read yet (waiting up to ``wait_s`` wall
+        seconds for bytes still on their way); whether it read any."""
         with self.emulator.lock:
             behind = any(
                 self.emulator.vehicles[i].links[0].counters.rx_bytes != link.tx_bytes_sent
                 for i, link in enumerate(links)
             )
-        return behind and self.emulator.serve(SERVE_WAIT_WALL_S)
+        return behind and self.emulator.serve(wait_s)
 
     def drive_io(self, on: bool) -> None:
         """The lockstep driver reads and answers the emulator's links itself from now on

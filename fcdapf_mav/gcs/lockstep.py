@@ -71,8 +71,8 @@ logger = logging.getLogger(__name__)
 EPS_S = 1e-6
 """Deadlines within this of the clock count as reached (well below one tick)."""
 IO_WAIT_WALL_S = 1.0
-"""Wall seconds the driver waits for bytes the emulator sent to reach a link's socket (on
-loopback they are there when the send returns: a backstop)."""
+"""Wall seconds the driver waits for bytes counted as sent, either way, to reach the socket
+they were sent to (on loopback they are there when the send returns: a backstop)."""
 STALL_WALL_S = 10.0
 """Wall seconds the driver waits for the ground station to settle before it warns and advances
 anyway (a datagram lost, a thread dead): the backstop, never the hand-off."""
@@ -107,7 +107,7 @@ class World(Protocol):
 
     def io_settled(self, links: list[CountedLink]) -> bool: ...
 
-    def serve_sent(self, links: list[CountedLink]) -> bool: ...
+    def serve_sent(self, links: list[CountedLink], wait_s: float) -> bool: ...
 
     def drive_io(self, on: bool) -> None: ...
 
@@ -430,7 +430,7 @@ class Lockstep:
             hub.serve_round()
         if not self.world.io_settled(self._links):
             # what the links sent, the emulator reads and answers here (this thread serves it)
-            if self.world.serve_sent(self._links):
+            if self.world.serve_sent(self._links, IO_WAIT_WALL_S):
                 return "moved"
             # what the emulator sent, still on its way to a link's socket
             if any(hub.serve_round(IO_WAIT_WALL_S) for hub in self._hubs):

@@ -176,8 +176,8 @@ class LinkHub:
         with self.burst_lock:
             now = self.clock.now_s()
             fds, no_fd, _, _ = self._service_due(links, now)
-            events = self._poller_for(tuple(fds)).poll(max(0.0, wait_s) * 1000.0)
-            ready = [fd for fd, _ in events if fd in fds]
+            poller = self._poller_for(tuple(fds))
+            ready = self._links_ready(poller.poll(max(0.0, wait_s) * 1000.0))
             for fd in ready:
                 self._guarded(fds[fd], fds[fd]._receive, now)
             for link in no_fd:
@@ -239,7 +239,18 @@ class LinkHub:
         wait = wall_wait_s(self.clock, due - self.clock.now_s(), cap_s=WAIT_CAP_WALL_S)
         if short:
             wait = min(wait, NO_FD_POLL_WALL_S)
-        events = poller.poll(wait * 1000.0)
+        return self._links_ready(poller.poll(wait * 1000.0))
+
+    def _ready_now(self, ready: list[int]) -> list[int]:
+        """``ready`` and the link descriptors readable now (no wait), each once, in order."""
+        more = self._links_ready(self._poller.poll(0))
+        if not more:
+            return ready
+        return list(dict.fromkeys([*ready, *more]))
+
+    def _links_ready(self, events: list[tuple[int, int]]) -> list[int]:
+        """The link descriptors of ``poll`` events; a wake-up among them is drained (else the
+        next ``poll`` would return at once)."""
         ready = []
         for fd, _ in events:
             if fd == self._wake_r.fileno():
@@ -247,13 +258,6 @@ class LinkHub:
             else:
                 ready.append(fd)
         return ready
-
-    def _ready_now(self, ready: list[int]) -> list[int]:
-        """``ready`` and the link descriptors readable now (no wait), each once, in order."""
-        more = [fd for fd, _ in self._poller.poll(0) if fd != self._wake_r.fileno()]
-        if not more:
-            return ready
-        return list(dict.fromkeys([*ready, *more]))
 
     def _poller_for(self, fds: tuple[int, ...]) -> Any:
         """A ``poll`` object over ``fds`` and the wake-up socket (rebuilt when they change)."""
