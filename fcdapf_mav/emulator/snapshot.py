@@ -5,6 +5,7 @@ Split from vehicle.py (the MAVLink state machine): everything here only reads th
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 from fcdapf_mav.control.api import Behaviour
@@ -26,10 +27,10 @@ NOMINAL_CELL_V = 3.7
 
 
 def fill_snapshot(v: EmulatedVehicle, s: tm.Snapshot) -> None:
-    """Write vehicle ``v`` as it is now into ``s``, in MAVLink units and frames: its motion
-    (:func:`fill_kinematics`) and its status (:func:`fill_status`)."""
-    fill_kinematics(v, s)
-    fill_status(v, s)
+    """Write vehicle ``v`` as it is now into ``s``, in MAVLink units and frames: every part of
+    :data:`PARTS` (its motion, :func:`fill_kinematics`, first)."""
+    for part in tm.SNAPSHOT_PARTS:
+        PARTS[part](v, s)
 
 
 def fill_kinematics(v: EmulatedVehicle, s: tm.Snapshot) -> None:
@@ -52,29 +53,50 @@ def fill_kinematics(v: EmulatedVehicle, s: tm.Snapshot) -> None:
 
 
 def fill_status(v: EmulatedVehicle, s: tm.Snapshot) -> None:
-    """Every field that is not kinematic (modes, health, battery, home, target, link errors);
-    :func:`fill_kinematics` must have run for the same instant (the target echo reads the
-    position)."""
-    s.home_lat_e7 = round(v.home.lat_deg * 1e7)
-    s.home_lon_e7 = round(v.home.lon_deg * 1e7)
-    s.home_ned_m = v.home_local_ned_m
+    """Every field that is not kinematic (modes, health, battery, home, target, link errors):
+    every part but the motion; :func:`fill_kinematics` must have run for the same instant (the
+    target echo reads the position)."""
+    for part in tm.SNAPSHOT_PARTS[1:]:
+        PARTS[part](v, s)
+
+
+def fill_mode(v: EmulatedVehicle, s: tm.Snapshot) -> None:
+    """HEARTBEAT's fields: autopilot, base and custom mode, system status."""
     s.autopilot = v.flavour.autopilot
-    armed = v.armed
     s.base_mode = v.flavour.base_mode(v)
     s.custom_mode = v.mode.custom_mode
     s.system_status = (
-        MAV_STATE_CRITICAL if v.failsafe else (MAV_STATE_ACTIVE if armed else MAV_STATE_STANDBY)
+        MAV_STATE_CRITICAL if v.failsafe else (MAV_STATE_ACTIVE if v.armed else MAV_STATE_STANDBY)
     )
-    s.landed_state = landed_state(v)
-    s.vtol_state = v.flavour.vtol_state
-    ready = v.position_valid
+
+
+def fill_health(v: EmulatedVehicle, s: tm.Snapshot) -> None:
+    """Sensor health (the estimator has converged after the boot time) and the link errors
+    (frames dropped of those received)."""
     not_ready = tm.SENSORS_PRESENT & ~tm.SENSORS_NOT_READY
-    s.sensors_health = tm.SENSORS_PRESENT if ready else not_ready
-    battery(v, s)
+    s.sensors_health = tm.SENSORS_PRESENT if v.position_valid else not_ready
     dropped = v.dropped_total()
     received = max(1, v.counters.rx_frames + dropped)
     s.errors_comm = dropped
     s.drop_rate_comm = min(10000, int(10000 * dropped / received))
+
+
+def fill_landed(v: EmulatedVehicle, s: tm.Snapshot) -> None:
+    """EXTENDED_SYS_STATE's fields."""
+    s.landed_state = landed_state(v)
+    s.vtol_state = v.flavour.vtol_state
+
+
+def fill_home(v: EmulatedVehicle, s: tm.Snapshot) -> None:
+    """Home, geodetic and in the local frame."""
+    s.home_lat_e7 = round(v.home.lat_deg * 1e7)
+    s.home_lon_e7 = round(v.home.lon_deg * 1e7)
+    s.home_ned_m = v.home_local_ned_m
+
+
+def fill_target(v: EmulatedVehicle, s: tm.Snapshot) -> None:
+    """The target the position controller is given (POSITION_TARGET_LOCAL_NED): the setpoint
+    in OFFBOARD / GUIDED, else where the vehicle is (:func:`fill_kinematics` ran first)."""
     mask = v.flavour.target_type_mask(v)
     sp = v.setpoint
     if mask is None:
@@ -127,16 +149,37 @@ def battery(v: EmulatedVehicle, s: tm.Snapshot) -> None:
     s.batt_time_remaining_s = int(soc * capacity_j / power_w) if power_w > 1.0 else 0
 
 
+PARTS: dict[str, Callable[[EmulatedVehicle, tm.Snapshot], None]] = {
+    tm.PART_KIN: fill_kinematics,
+    tm.PART_MODE: fill_mode,
+    tm.PART_HEALTH: fill_health,
+    tm.PART_BATTERY: battery,
+    tm.PART_LANDED: fill_landed,
+    tm.PART_HOME: fill_home,
+    tm.PART_TARGET: fill_target,
+}
+"""How each part of a Snapshot (``telemetry.SNAPSHOT_PARTS``) is filled: a stream is encoded
+from the parts it reads (``StreamDef.reads``), filled once per vehicle instant."""
+if tuple(PARTS) != tm.SNAPSHOT_PARTS:  # pragma: no cover
+    raise RuntimeError("snapshot.PARTS must fill telemetry.SNAPSHOT_PARTS, in that order")
+
+
 __all__ = [
     "LANDED_IN_AIR",
     "LANDED_LANDING",
     "LANDED_ON_GROUND",
     "LANDED_TAKEOFF",
+    "PARTS",
     "battery",
     "battery_capacity_mah",
     "battery_cells",
+    "fill_health",
+    "fill_home",
     "fill_kinematics",
+    "fill_landed",
+    "fill_mode",
     "fill_snapshot",
     "fill_status",
+    "fill_target",
     "landed_state",
 ]

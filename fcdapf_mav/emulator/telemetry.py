@@ -1,11 +1,12 @@
 """Telemetry: what each streamed message carries, default rates, and per-link stream scheduling.
 
 A ``Snapshot`` is one vehicle's state at one scheduler tick, already in MAVLink units and frames
-(built once per tick by the vehicle, only if a status stream is due). Each ``enc_*`` function
-turns a snapshot into the message's field values in declaration order; ``codec.packer`` packs
-them. The kinematic streams (``status=False``) are scheduled, encoded and framed for every link
-in one compiled call per tick (:mod:`.wire_kernel`); their encoders here call that module's
-:func:`~.wire_kernel.stream_values`, the one definition of their content.
+(filled by the vehicle only on a tick a status stream is due, and then only the parts that
+stream reads: ``StreamDef.reads``). Each ``enc_*`` function turns a snapshot into the message's
+field values in declaration order; ``codec.packer`` packs them. The kinematic streams (those
+that read only the motion, ``StreamDef.status`` False) are scheduled, encoded and framed for
+every link in one compiled call per tick (:mod:`.wire_kernel`); their encoders here call that
+module's :func:`~.wire_kernel.stream_values`, the one definition of their content.
 
 Default rates are PX4's onboard link (``mavlink_main.cpp``, mode ``onboard``, as measured on PX4
 SITL) for the PX4 flavour; the ArduPilot flavour, like Copter on its own serial port, sends only
@@ -130,6 +131,28 @@ KINEMATIC_FIELDS: frozenset[str] = frozenset(KV_FIELDS)
 """The Snapshot fields ``snapshot.fill_kinematics`` writes; a stream whose ``status`` is False
 reads no other (tests/emulator/test_snapshot_split.py checks each)."""
 
+# The parts of a Snapshot, each filled on its own (``snapshot.PARTS``) and at most once per
+# vehicle instant: a stream names the parts it reads (``StreamDef.reads``), so a tick that sends
+# only the target echo does not also work out the battery, the link errors and the modes.
+PART_KIN = "kin"
+"""The motion: :data:`KINEMATIC_FIELDS` (first: the target echo reads the position)."""
+PART_MODE = "mode"
+"""autopilot, base_mode, custom_mode, system_status."""
+PART_HEALTH = "health"
+"""sensors_health, errors_comm, drop_rate_comm."""
+PART_BATTERY = "battery"
+"""The ``batt_*`` fields."""
+PART_LANDED = "landed"
+"""landed_state, vtol_state."""
+PART_HOME = "home"
+"""home_lat_e7, home_lon_e7, home_ned_m (home_alt_m is kinematic)."""
+PART_TARGET = "target"
+"""target."""
+SNAPSHOT_PARTS: tuple[str, ...] = (
+    PART_KIN, PART_MODE, PART_HEALTH, PART_BATTERY, PART_LANDED, PART_HOME, PART_TARGET,
+)  # fmt: skip
+"""Every part, in the order they are filled."""
+
 
 # --- encoders: field values in declaration order -----------------------------------------------
 def enc_heartbeat(s: Snapshot) -> list:
@@ -213,33 +236,47 @@ Encoder = Callable[[Snapshot], "list | None"]
 
 @dataclass(frozen=True)
 class StreamDef:
-    """One streamable message: encoder and default rates (Hz) of the two flavours."""
+    """One streamable message: encoder, default rates (Hz) of the two flavours, and the parts of
+    the snapshot its encoder reads."""
 
     name: str
     encode: Encoder
     px4_hz: float
     ardupilot_hz: float
-    status: bool = True
-    """The encoder reads status fields, not only :data:`KINEMATIC_FIELDS`."""
+    reads: tuple[str, ...] = (PART_KIN,)
+    """The :data:`SNAPSHOT_PARTS` the encoder reads, in their order (tests/emulator/
+    test_snapshot_split.py checks that it reads nothing else)."""
+
+    @property
+    def status(self) -> bool:
+        """The encoder reads status fields, not only :data:`KINEMATIC_FIELDS` (a compiled
+        kinematic stream of :mod:`.wire_kernel` when False)."""
+        return self.reads != (PART_KIN,)
 
 
 STREAMS: tuple[StreamDef, ...] = (
-    StreamDef("HEARTBEAT", enc_heartbeat, 1.0, 1.0),
-    StreamDef("SYS_STATUS", enc_sys_status, 5.0, 0.0),
-    StreamDef("SYSTEM_TIME", wk.encoder("SYSTEM_TIME"), 1.0, 0.0, status=False),
-    StreamDef("GPS_RAW_INT", wk.encoder("GPS_RAW_INT"), 10.0, 0.0, status=False),
-    StreamDef("ATTITUDE", wk.encoder("ATTITUDE"), 100.0, 0.0, status=False),
-    StreamDef("ATTITUDE_QUATERNION", wk.encoder("ATTITUDE_QUATERNION"), 50.0, 0.0, status=False),
-    StreamDef("LOCAL_POSITION_NED", wk.encoder("LOCAL_POSITION_NED"), 30.0, 0.0, status=False),
-    StreamDef("GLOBAL_POSITION_INT", wk.encoder("GLOBAL_POSITION_INT"), 50.0, 0.0, status=False),
-    StreamDef("VFR_HUD", wk.encoder("VFR_HUD"), 10.0, 0.0, status=False),
-    StreamDef("ALTITUDE", wk.encoder("ALTITUDE"), 10.0, 0.0, status=False),
-    StreamDef("BATTERY_STATUS", enc_battery_status, 0.5, 0.0),
-    StreamDef("EXTENDED_SYS_STATE", enc_extended_sys_state, 5.0, 0.0),
-    StreamDef("HOME_POSITION", enc_home_position, 0.5, 0.0),
-    StreamDef("POSITION_TARGET_LOCAL_NED", enc_position_target_local_ned, 10.0, 0.0),
-    StreamDef("EKF_STATUS_REPORT", wk.encoder("EKF_STATUS_REPORT"), 0.0, 0.0, status=False),
-    StreamDef("TIMESYNC", wk.encoder("TIMESYNC"), 10.0, 0.1, status=False),
+    StreamDef("HEARTBEAT", enc_heartbeat, 1.0, 1.0, (PART_MODE,)),
+    StreamDef("SYS_STATUS", enc_sys_status, 5.0, 0.0, (PART_HEALTH, PART_BATTERY)),
+    StreamDef("SYSTEM_TIME", wk.encoder("SYSTEM_TIME"), 1.0, 0.0),
+    StreamDef("GPS_RAW_INT", wk.encoder("GPS_RAW_INT"), 10.0, 0.0),
+    StreamDef("ATTITUDE", wk.encoder("ATTITUDE"), 100.0, 0.0),
+    StreamDef("ATTITUDE_QUATERNION", wk.encoder("ATTITUDE_QUATERNION"), 50.0, 0.0),
+    StreamDef("LOCAL_POSITION_NED", wk.encoder("LOCAL_POSITION_NED"), 30.0, 0.0),
+    StreamDef("GLOBAL_POSITION_INT", wk.encoder("GLOBAL_POSITION_INT"), 50.0, 0.0),
+    StreamDef("VFR_HUD", wk.encoder("VFR_HUD"), 10.0, 0.0),
+    StreamDef("ALTITUDE", wk.encoder("ALTITUDE"), 10.0, 0.0),
+    StreamDef("BATTERY_STATUS", enc_battery_status, 0.5, 0.0, (PART_BATTERY,)),
+    StreamDef("EXTENDED_SYS_STATE", enc_extended_sys_state, 5.0, 0.0, (PART_LANDED,)),
+    StreamDef("HOME_POSITION", enc_home_position, 0.5, 0.0, (PART_KIN, PART_HOME)),
+    StreamDef(
+        "POSITION_TARGET_LOCAL_NED",
+        enc_position_target_local_ned,
+        10.0,
+        0.0,
+        (PART_KIN, PART_TARGET),
+    ),
+    StreamDef("EKF_STATUS_REPORT", wk.encoder("EKF_STATUS_REPORT"), 0.0, 0.0),
+    StreamDef("TIMESYNC", wk.encoder("TIMESYNC"), 10.0, 0.1),
 )
 if tuple(d.name for d in STREAMS if not d.status) != wk.KIN_STREAMS:  # pragma: no cover
     raise RuntimeError("telemetry.STREAMS: the status=False streams must be wire_kernel's")
@@ -293,6 +330,9 @@ class StreamTable:
     _next_s: float = 0.0
     """No status stream is due before this (the status streams run at 10 Hz at most by default:
     most ticks ``due`` returns at once)."""
+    on_change: Callable[[], None] | None = None
+    """Called when a rate changes (a status stream may then be due before :attr:`next_due_s`
+    said)."""
 
     def __post_init__(self) -> None:
         for d in STREAMS:
@@ -328,6 +368,13 @@ class StreamTable:
             s.next_due_s = now_s
         self._active = [x for x in self._streams.values() if x.interval_s > 0.0]
         self._next_s = -math.inf  # look at every stream on the next due()
+        if self.on_change is not None:
+            self.on_change()
+
+    @property
+    def next_due_s(self) -> float:
+        """No status stream is due before this vehicle time (-inf: look on the next tick)."""
+        return self._next_s
 
     def interval_us(self, name: str) -> int:
         """MESSAGE_INTERVAL.interval_us: -1 stopped, else the interval in microseconds."""
@@ -359,8 +406,16 @@ _KIN_INDEX: dict[str, int] = {name: k for k, name in enumerate(wk.KIN_STREAMS)}
 __all__ = [
     "AP_DATA_STREAM_GROUPS",
     "KINEMATIC_FIELDS",
+    "PART_BATTERY",
+    "PART_HEALTH",
+    "PART_HOME",
+    "PART_KIN",
+    "PART_LANDED",
+    "PART_MODE",
+    "PART_TARGET",
     "SENSORS_NOT_READY",
     "SENSORS_PRESENT",
+    "SNAPSHOT_PARTS",
     "STREAMS",
     "STREAMS_BY_ID",
     "STREAMS_BY_NAME",

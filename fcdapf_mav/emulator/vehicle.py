@@ -37,7 +37,7 @@ from fcdapf_mav.emulator.modes import FlightMode, ModeKind
 from fcdapf_mav.emulator.outbound import Outbound
 from fcdapf_mav.emulator.params import ParamSetError, ParamTable
 from fcdapf_mav.emulator.setpoints import Setpoint
-from fcdapf_mav.emulator.snapshot import fill_snapshot
+from fcdapf_mav.emulator.snapshot import PARTS
 from fcdapf_mav.geo import GeoPoint, ned_to_geodetic
 from fcdapf_mav.state import PSI, X
 
@@ -139,11 +139,18 @@ class EmulatedVehicle(Outbound):
         self.counters = VehicleCounters()
         self._wire_rows: list[int] = []
         self.streams: dict[int, tm.StreamTable] = {}
+        self._status_due_s = -math.inf
+        """No status stream of any link nor queued parameter is due before this (vehicle s):
+        most ticks :meth:`post_step` has nothing to do."""
         for link in links:
             row = wire.add_link(link, index, self.sysid, self.compid, self.counters)
             self._wire_rows.append(row)
             self.streams[id(link)] = tm.StreamTable(
-                flavour.name, dict(config.rates_hz), wire.interval[row], wire.next_due[row]
+                flavour.name,
+                dict(config.rates_hz),
+                wire.interval[row],
+                wire.next_due[row],
+                on_change=self._rates_changed,
             )
         self.signing: SigningState | None = None
         if config.signing_key is not None:
@@ -165,6 +172,8 @@ class EmulatedVehicle(Outbound):
         self._param_queue: deque[tuple[Link, int]] = deque()
         self._snap = tm.Snapshot()
         self._snap_t = -1.0
+        self._snap_parts: set[str] = set()
+        """The parts of ``_snap`` filled at ``_snap_t``."""
 
     def set_signing(self, state: SigningState | None) -> None:
         """Install (or, with None, remove) the signing state; while it is on, only a verified
@@ -375,25 +384,36 @@ class EmulatedVehicle(Outbound):
         """Send what is due at ``t_s``: queued parameters and the status streams (the emulator
         sends every vehicle's kinematic streams after this, in one compiled call)."""
         self.t_s = t_s
+        if t_s + 1e-9 < self._status_due_s:
+            return
         for _ in range(min(PARAMS_PER_TICK, len(self._param_queue))):
             link, idx = self._param_queue.popleft()
             self.send_param(link, self.params.names[idx])
+        next_s = -math.inf if self._param_queue else math.inf
         for link in self.links:
-            due = self.streams[id(link)].due(t_s)
-            if not due:
-                continue
-            snap = self.snapshot()
-            for s in due:
-                values = s.defn.encode(snap)
+            table = self.streams[id(link)]
+            for s in table.due(t_s):
+                values = s.defn.encode(self.snapshot(s.defn.reads))
                 if values is not None:
                     self._emit(link, s.packer, values)
+            next_s = min(next_s, table.next_due_s)
+        self._status_due_s = next_s
+
+    def _rates_changed(self) -> None:
+        self._status_due_s = -math.inf  # look again on the next tick
 
     # --- telemetry ------------------------------------------------------------------------------
-    def snapshot(self) -> tm.Snapshot:
-        """This vehicle now, in MAVLink units (cached per vehicle time)."""
+    def snapshot(self, parts: tuple[str, ...] = tm.SNAPSHOT_PARTS) -> tm.Snapshot:
+        """This vehicle now, in MAVLink units: at least ``parts`` of it (``SNAPSHOT_PARTS``, in
+        that order), each filled at most once per vehicle time."""
         if self._snap_t != self.t_s:
-            fill_snapshot(self, self._snap)
             self._snap_t = self.t_s
+            self._snap_parts.clear()
+        filled = self._snap_parts
+        for part in parts:
+            if part not in filled:
+                PARTS[part](self, self._snap)
+                filled.add(part)
         return self._snap
 
     def dropped_total(self) -> int:
@@ -408,6 +428,7 @@ class EmulatedVehicle(Outbound):
         that link's list), sent ``PARAMS_PER_TICK`` a tick by :meth:`post_step`."""
         self._param_queue = deque(item for item in self._param_queue if item[0] is not link)
         self._param_queue.extend((link, i) for i in range(len(self.params)))
+        self._status_due_s = -math.inf
 
     # --- receiving ------------------------------------------------------------------------------
     def handle(self, frame: Frame, link: Link) -> None:

@@ -11,7 +11,7 @@ import pytest
 from fcdapf_mav.control.api import Behaviour
 from fcdapf_mav.emulator import emulated_vehicles
 from fcdapf_mav.emulator import telemetry as tm
-from fcdapf_mav.emulator.snapshot import fill_kinematics, fill_snapshot
+from fcdapf_mav.emulator.snapshot import PARTS, fill_kinematics, fill_snapshot
 
 
 class _Poison:
@@ -78,4 +78,80 @@ def test_the_status_streams_do_read_status():
     for defn in (d for d in tm.STREAMS if d.status):
         with pytest.raises((AssertionError, TypeError)):
             values = defn.encode(kin)
+            assert values == defn.encode(full)
+
+
+# --- the parts of a snapshot: a status stream is encoded from the parts it reads ---------------
+def _flying_vehicle_parts():
+    """A full snapshot of one flying vehicle, and per part a snapshot that starts poisoned and
+    has only the motion and that part filled (same tick)."""
+    with emulated_vehicles(n=1, clock="manual") as fleet:
+        emu = fleet.emulator
+        emu.advance(2.5)
+
+        def go(e) -> None:
+            v = e.vehicles[0]
+            v.arm(force=True)
+            v.set_behaviour(Behaviour.TAKEOFF, alt_m=4.0)
+
+        emu.call(go)
+        emu.advance(2.0)
+
+        def take(e):
+            v = e.vehicles[0]
+            full = tm.Snapshot()
+            fill_snapshot(v, full)
+            only = {}
+            for part in tm.SNAPSHOT_PARTS:
+                only[part] = _filled_with(v, dict.fromkeys((tm.PART_KIN, part)))
+            return v, full, only
+
+        return emu.call(take)
+
+
+CONSTANTS = {"mav_type"}
+"""Snapshot fields no part writes: the same for every vehicle (a quadrotor)."""
+
+
+def _filled_with(v, parts):
+    """A snapshot of ``v`` with only ``parts`` filled; every other field but the constants
+    poisoned."""
+    snap = tm.Snapshot(**{name: POISON for name in FIELDS if name not in CONSTANTS})
+    for p in parts:
+        PARTS[p](v, snap)
+    return snap
+
+
+def test_the_parts_fill_disjoint_fields_that_make_up_the_whole_snapshot():
+    v, full, only = _flying_vehicle_parts()
+    written = {
+        part: {n for n in FIELDS if getattr(snap, n) is not POISON}
+        - tm.KINEMATIC_FIELDS
+        - CONSTANTS
+        for part, snap in only.items()
+        if part != tm.PART_KIN
+    }
+    for part, fields in written.items():
+        assert fields, f"part {part!r} writes no field"
+        for other, more in written.items():
+            if other != part:
+                assert not fields & more, (part, other, fields & more)
+    everything = _filled_with(v, tm.SNAPSHOT_PARTS)
+    all_written = {n for n in FIELDS if getattr(everything, n) is not POISON} - CONSTANTS
+    assert all_written == tm.KINEMATIC_FIELDS.union(*written.values())
+    assert all_written == set(FIELDS) - CONSTANTS
+    for name in all_written:
+        assert repr(getattr(everything, name)) == repr(getattr(full, name)), name
+
+
+@pytest.mark.parametrize("defn", [d for d in tm.STREAMS if d.status], ids=lambda d: d.name)
+def test_a_status_stream_reads_only_the_parts_it_names(defn):
+    v, full, _ = _flying_vehicle_parts()
+    assert list(defn.reads) == [p for p in tm.SNAPSHOT_PARTS if p in defn.reads]  # in order
+    assert defn.encode(_filled_with(v, defn.reads)) == defn.encode(full)
+    # and it does read each: without any one of them it fails on the poison
+    for missing in defn.reads:
+        rest = [p for p in defn.reads if p != missing]
+        with pytest.raises((AssertionError, TypeError)):
+            values = defn.encode(_filled_with(v, rest))
             assert values == defn.encode(full)
