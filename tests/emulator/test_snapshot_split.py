@@ -30,9 +30,9 @@ POISON = _Poison()
 FIELDS = [f.name for f in dataclasses.fields(tm.Snapshot)]
 
 
-def _flying_vehicle_snapshots():
-    """A full and a kinematic-only snapshot of one flying emulated vehicle at the same tick; the
-    kinematic one starts with every field poisoned."""
+def _at_a_flying_vehicle(take):
+    """``take(vehicle)`` under the emulator's lock, one vehicle 2 s into a take-off (booted:
+    position valid); returns what it returns."""
     with emulated_vehicles(n=1, clock="manual") as fleet:
         emu = fleet.emulator
         emu.advance(2.5)  # boot: position valid
@@ -44,16 +44,21 @@ def _flying_vehicle_snapshots():
 
         emu.call(go)
         emu.advance(2.0)
+        return emu.call(lambda e: take(e.vehicles[0]))
 
-        def take(e):
-            v = e.vehicles[0]
-            full = tm.Snapshot()
-            fill_snapshot(v, full)
-            kin = tm.Snapshot(**{name: POISON for name in FIELDS})
-            fill_kinematics(v, kin)
-            return full, kin
 
-        return emu.call(take)
+def _flying_vehicle_snapshots():
+    """A full and a kinematic-only snapshot of one flying emulated vehicle at the same tick; the
+    kinematic one starts with every field poisoned."""
+
+    def take(v):
+        full = tm.Snapshot()
+        fill_snapshot(v, full)
+        kin = tm.Snapshot(**{name: POISON for name in FIELDS})
+        fill_kinematics(v, kin)
+        return full, kin
+
+    return _at_a_flying_vehicle(take)
 
 
 def test_fill_kinematics_writes_exactly_the_kinematic_fields():
@@ -85,28 +90,16 @@ def test_the_status_streams_do_read_status():
 def _flying_vehicle_parts():
     """A full snapshot of one flying vehicle, and per part a snapshot that starts poisoned and
     has only the motion and that part filled (same tick)."""
-    with emulated_vehicles(n=1, clock="manual") as fleet:
-        emu = fleet.emulator
-        emu.advance(2.5)
 
-        def go(e) -> None:
-            v = e.vehicles[0]
-            v.arm(force=True)
-            v.set_behaviour(Behaviour.TAKEOFF, alt_m=4.0)
+    def take(v):
+        full = tm.Snapshot()
+        fill_snapshot(v, full)
+        only = {
+            part: _filled_with(v, dict.fromkeys((tm.PART_KIN, part))) for part in tm.SNAPSHOT_PARTS
+        }
+        return v, full, only
 
-        emu.call(go)
-        emu.advance(2.0)
-
-        def take(e):
-            v = e.vehicles[0]
-            full = tm.Snapshot()
-            fill_snapshot(v, full)
-            only = {}
-            for part in tm.SNAPSHOT_PARTS:
-                only[part] = _filled_with(v, dict.fromkeys((tm.PART_KIN, part)))
-            return v, full, only
-
-        return emu.call(take)
+    return _at_a_flying_vehicle(take)
 
 
 CONSTANTS = {"mav_type"}
