@@ -183,15 +183,30 @@ def measure_at_revision(rev: str, script: str, args: Sequence[str]) -> object:
             check=True,
         )
         try:
-            out = Path(tmp) / "baseline.json"
-            env = {**os.environ, "PYTHONPATH": str(tree)}
-            cmd = [sys.executable, str(ROOT / "benchmarks" / script), *args, "--json-out", str(out)]
-            subprocess.run(cmd, check=True, env=env, cwd=tmp)
-            return json.loads(out.read_text())
+            return _run_json(script, args, tree, Path(tmp))
         finally:
             subprocess.run(
                 ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)], check=False
             )
+
+
+def measure_here(script: str, args: Sequence[str]) -> object:
+    """:func:`measure_at_revision` of this tree as it is (in a process of its own, as the
+    baseline's is): the twin of a baseline measurement when the two alternate."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="bench-here-") as tmp:
+        return _run_json(script, args, ROOT, Path(tmp))
+
+
+def _run_json(script: str, args: Sequence[str], tree: Path, tmp: Path) -> object:
+    import subprocess
+
+    out = tmp / "figures.json"
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    cmd = [sys.executable, str(ROOT / "benchmarks" / script), *args, "--json-out", str(out)]
+    subprocess.run(cmd, check=True, env=env, cwd=tmp)
+    return json.loads(out.read_text())
 
 
 def revision_name(rev: str) -> str:
