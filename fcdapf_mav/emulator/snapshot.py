@@ -52,14 +52,6 @@ def fill_kinematics(v: EmulatedVehicle, s: tm.Snapshot) -> None:
     s.gps_fix, s.satellites, s.throttle_pct = int(gps_fix), int(satellites), int(throttle)
 
 
-def fill_status(v: EmulatedVehicle, s: tm.Snapshot) -> None:
-    """Every field that is not kinematic (modes, health, battery, home, target, link errors):
-    every part but the motion; :func:`fill_kinematics` must have run for the same instant (the
-    target echo reads the position)."""
-    for part in tm.SNAPSHOT_PARTS[1:]:
-        PARTS[part](v, s)
-
-
 def fill_mode(v: EmulatedVehicle, s: tm.Snapshot) -> None:
     """HEARTBEAT's fields: autopilot, base and custom mode, system status."""
     s.autopilot = v.flavour.autopilot
@@ -179,7 +171,6 @@ __all__ = [
     "fill_landed",
     "fill_mode",
     "fill_snapshot",
-    "fill_status",
     "fill_target",
     "landed_state",
 ]
